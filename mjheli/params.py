@@ -1,0 +1,171 @@
+"""The helicopter's parameters: one frozen, validated object read from a TOML file.
+
+`models/r50.toml` holds the Yamaha R-50 of the report (MODEL.md section 2). Each entry
+is ``name = [value, "unit"]`` inside a section; the loader checks the unit against
+`UNITS`, so a file written in other units is rejected instead of silently misread.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+# Every field of `Params` with the unit its file entry must state.
+UNITS: dict[str, str] = {
+    "R": "m",
+    "R_t": "m",
+    "l_m": "m",
+    "y_m": "m",
+    "h_m": "m",
+    "l_t": "m",
+    "h_t": "m",
+    "i_s": "rad",
+    "m": "kg",
+    "I_xx": "kg m^2",
+    "I_yy": "kg m^2",
+    "I_zz": "kg m^2",
+    "Omega": "rad/s",
+    "a": "1/rad",
+    "B": "1",
+    "c": "m",
+    "I_b": "kg m^2",
+    "K_MR": "1",
+    "A_Q": "N m / N^1.5",
+    "B_Q": "N m",
+    "R_CR": "m",
+    "R_CR_P": "m",
+    "K_CR": "1",
+    "rho": "kg/m^3",
+    "g": "m/s^2",
+}
+
+_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "R", "R_t", "R_CR", "R_CR_P", "c", "I_b", "Omega", "rho")
+
+
+class ParameterError(ValueError):
+    """A parameter set or file that cannot describe a helicopter; the message names the field."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Params:
+    """Helicopter parameters in SI units (MODEL.md section 2); derived values are properties."""
+
+    R: float  # m, main-rotor radius
+    R_t: float  # m, tail-rotor radius
+    l_m: float  # m, main-rotor hub ahead of the COG
+    y_m: float  # m, main-rotor hub right of the COG
+    h_m: float  # m, main-rotor hub above the COG
+    l_t: float  # m, tail-rotor hub behind the COG
+    h_t: float  # m, tail-rotor hub above the COG
+    i_s: float  # rad, shaft tilt
+    m: float  # kg
+    I_xx: float  # kg m^2
+    I_yy: float  # kg m^2
+    I_zz: float  # kg m^2
+    Omega: float  # rad/s, main-rotor speed
+    a: float  # 1/rad, lift-curve slope
+    B: float  # blades
+    c: float  # m, blade chord
+    I_b: float  # kg m^2, blade flap inertia
+    K_MR: float  # swash-plate linkage gain
+    A_Q: float  # N m / N^1.5, drag coefficient
+    B_Q: float  # N m, drag offset
+    R_CR: float  # m, control-rotor tip radius
+    R_CR_P: float  # m, control-rotor paddle inner radius
+    K_CR: float  # control-rotor linkage gain
+    rho: float  # kg/m^3
+    g: float  # m/s^2
+
+    def __post_init__(self) -> None:
+        for name in UNITS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f"field '{name}' must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise ParameterError(f"field '{name}' must be finite, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in _POSITIVE:
+            if getattr(self, name) <= 0.0:
+                raise ParameterError(f"field '{name}' must be positive, got {getattr(self, name)!r}")
+        inertia = {"I_xx": self.I_xx, "I_yy": self.I_yy, "I_zz": self.I_zz}
+        for name, value in inertia.items():
+            others = sum(inertia.values()) - value
+            if value > others:
+                raise ParameterError(
+                    f"field '{name}' = {value} violates the triangle inequality of principal inertia "
+                    f"(it exceeds the sum of the other two, {others})"
+                )
+        if self.R_CR_P >= self.R_CR:
+            raise ParameterError(
+                f"field 'R_CR_P' = {self.R_CR_P} must be below 'R_CR' = {self.R_CR}: the paddles lie inside the flybar"
+            )
+        if self.l_t <= 0.0:
+            raise ParameterError(f"field 'l_t' must be positive (tail rotor behind the COG), got {self.l_t!r}")
+
+    @property
+    def A(self) -> float:
+        """Main-rotor disc area [m^2]."""
+        return math.pi * self.R**2
+
+    @property
+    def gamma(self) -> float:
+        """Main-rotor Lock number rho a c R^4 / I_b."""
+        return self.rho * self.a * self.c * self.R**4 / self.I_b
+
+    @property
+    def xi(self) -> float:
+        """Control-rotor paddle factor -1 + (R_CR_P / R_CR)^4."""
+        return -1.0 + (self.R_CR_P / self.R_CR) ** 4
+
+    @property
+    def gamma_e(self) -> float:
+        """Control-rotor Lock number: only the paddles lift, gamma (1 - (R_CR_P/R_CR)^4) (MODEL.md 10)."""
+        return -self.gamma * self.xi
+
+    def replace(self, **changes: float) -> Params:
+        """A copy with some fields changed, validated like any other parameter set."""
+        return dataclasses.replace(self, **changes)
+
+
+def load_params(path: str | Path) -> Params:
+    """Read and validate a parameter file; errors name the file and the field."""
+    path = Path(path)
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        raise ParameterError(f"{path}: cannot read parameter file: {error}") from error
+    try:
+        return Params(**_entries(document))
+    except ParameterError as error:
+        raise ParameterError(f"{path}: {error}") from None
+
+
+def _entries(document: dict) -> dict[str, float]:
+    """Flatten ``[section] name = [value, "unit"]`` into {name: value}, checking keys and units."""
+    values: dict[str, float] = {}
+    for section, table in document.items():
+        if not isinstance(table, dict):
+            raise ParameterError(f"top-level key '{section}' must be a section of [value, \"unit\"] entries")
+        for name, entry in table.items():
+            if name not in UNITS:
+                raise ParameterError(f"unknown field '{name}' in section [{section}]")
+            if name in values:
+                raise ParameterError(f"field '{name}' is given twice")
+            if not (isinstance(entry, list) and len(entry) == 2 and isinstance(entry[1], str)):
+                raise ParameterError(f"field '{name}' must be [value, \"unit\"], got {entry!r}")
+            value, unit = entry
+            if unit != UNITS[name]:
+                raise ParameterError(f"field '{name}' must be given in '{UNITS[name]}', not '{unit}'")
+            values[name] = value
+    missing = [name for name in UNITS if name not in values]
+    if missing:
+        raise ParameterError(f"missing field(s): {', '.join(missing)}")
+    return values
+
+
+# models/ ships inside the package (mjheli/models links to it in a source checkout)
+MODEL_DIR = Path(str(resources.files("mjheli"))) / "models"
+R50: Params = load_params(MODEL_DIR / "r50.toml")

@@ -1,0 +1,98 @@
+"""The hand-written Newton-Euler reference model (MODEL.md section 3) with fixed-step RK4."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import EulerSingularityError
+
+from .params import R50, Params
+from .rigid_body import rigid_body_derivatives
+from .rotor import control_rotor_derivatives, evaluate_rotor
+from .state import (
+    BETA_CR1C, BETA_CR1C_DOT, BETA_CR1S, BETA_CR1S_DOT, P, Q, STATE_NAMES, NonFiniteError,
+    checked_inputs, checked_state,
+)  # fmt: skip
+
+_ZERO = (0.0, 0.0, 0.0)
+
+
+class ReferenceModel:
+    """The R-50 as 16 ordinary differential equations, integrated by classical RK4.
+
+    State and inputs as in `mjheli.state`. With ``rotor=False`` the rotors are removed
+    (no rotor force or torque, control rotor at rest): a bare rigid body under gravity,
+    for rigid-body check cases such as NASA's tumbling brick.
+    """
+
+    def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
+        if not timestep > 0.0:
+            raise ValueError(f"timestep must be positive, got {timestep!r}")
+        self.params = params
+        self.timestep = float(timestep)
+        self.rotor = rotor
+        self._state = np.zeros(16)
+        self._time = 0.0
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._state.copy()
+
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def reset(self, state) -> None:
+        self._state = checked_state(state)
+        self._time = 0.0
+
+    def derivatives(self, state, inputs) -> np.ndarray:
+        """The 16-vector time derivative of `state` under constant `inputs`."""
+        return np.array(self._derivatives(checked_state(state).tolist(), checked_inputs(inputs).tolist()))
+
+    def _derivatives(self, s: list[float], inputs: list[float]) -> list[float]:
+        params = self.params
+        if not self.rotor:
+            return [*rigid_body_derivatives(params, s[:12], _ZERO, _ZERO), 0.0, 0.0, 0.0, 0.0]
+        u_lat, u_long, u_col, u_ped = inputs
+        out = evaluate_rotor(
+            params, u=s[3], v=s[4], w=s[5], p=s[P], q=s[Q], beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
+            u_lat=u_lat, u_long=u_long, u_col=u_col, u_ped=u_ped,
+        )  # fmt: skip
+        body = rigid_body_derivatives(params, s[:12], out.force, out.torque)
+        flybar = control_rotor_derivatives(
+            params, beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
+            beta_CR1s_dot=s[BETA_CR1S_DOT], beta_CR1c_dot=s[BETA_CR1C_DOT],
+            A_SP=u_lat, B_SP=u_long, p=s[P], q=s[Q], p_dot=body[P], q_dot=body[Q],
+        )  # fmt: skip
+        return [*body, *flybar]
+
+    def step(self, inputs, n: int = 1) -> np.ndarray:
+        """Advance n RK4 steps with `inputs` held; returns the new state (a copy).
+
+        Raises `NonFiniteError` naming the time and the entries if the solution leaves the
+        finite numbers; the model then keeps the last finite state.
+        """
+        u = checked_inputs(inputs).tolist()
+        h = self.timestep
+        f = self._derivatives
+        for _ in range(int(n)):
+            s = self._state.tolist()
+            try:
+                k1 = f(s, u)
+                k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u)
+                k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
+                k4 = f([a + h * b for a, b in zip(s, k3)], u)
+            except (OverflowError, ValueError) as error:
+                if isinstance(error, EulerSingularityError):
+                    raise
+                raise NonFiniteError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
+            s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+            if not all(map(math.isfinite, s)):
+                bad = ", ".join(f"{STATE_NAMES[i]}={s[i]}" for i in range(16) if not math.isfinite(s[i]))
+                raise NonFiniteError(f"reference model diverged at t = {self._time + h:.4f} s: {bad}")
+            self._state = np.array(s)
+            self._time += h
+        return self._state.copy()

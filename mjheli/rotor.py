@@ -1,0 +1,235 @@
+"""The rotor sub-models of the report (MODEL.md sections 4-10), as pure scalar functions.
+
+Body frame FRD, SI units, keyword arguments. Both plants call `evaluate_rotor` on their
+own state, so the reference model and the MuJoCo plant differ only in the rigid body.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .params import Params
+
+
+class RotorConvergenceError(RuntimeError):
+    """The thrust / inflow / flapping solution did not converge."""
+
+
+# mrflap.m (6.18)-(6.19): the report's symbolic flapping solution with the R-50 numbers
+# substituted. Its overall factor is k / pi^2; each term below carries its own powers of pi.
+_K = 0.3064032692e-6 / math.pi**2
+_F_A = 3263672.749 * math.pi**2 * _K  # A_MR -> beta_1s, B_MR -> beta_1c (unit gain)
+_F_ON = 700378.9235 * math.pi * _K  # p -> beta_1s (-), q -> beta_1c (+), 0.068309 s
+_F_CROSS = 112540.4396 * math.pi * _K  # q -> beta_1s (-), p -> beta_1c (-), 1/Omega
+_F_DIHEDRAL = 194971.4399 * math.pi * _K  # theta_0 v -> beta_1s (-), theta_0 u -> beta_1c (-)
+_F_LOW = 818.9698850 * _K  # A_MR u^2, B_MR v^2
+_F_HIGH = 2456.909655 * _K  # A_MR v^2, B_MR u^2
+_F_INFLOW = 3275.879540 * _K  # (v_i - w) v, (v_i - w) u
+_F_COUPLE = 1637.939770 * _K  # B_MR u v, A_MR u v
+
+_TOLERANCE = 1e-12  # m/s, on the induced velocity
+_MAX_ITERATIONS = 60
+
+
+def main_rotor_flapping(
+    params: Params, *, p: float, q: float, A_MR: float, B_MR: float,
+    u: float, v: float, w: float, v_i: float, theta_0: float,
+) -> tuple[float, float]:  # fmt: skip
+    """(beta_1s, beta_1c) [rad] of the main rotor's tip-path plane, (6.18)-(6.19), mrflap.m.
+
+    Algebraic (the main rotor settles within a revolution). The coefficients are the
+    report's, evaluated for the R-50; the pitch-rate terms keep the report's sign
+    (MODEL.md section 12, item 7), so `params` is accepted for a uniform interface only.
+    """
+    beta_1s = (
+        _F_A * A_MR - _F_ON * p - _F_CROSS * q - _F_DIHEDRAL * theta_0 * v
+        + A_MR * (_F_LOW * u * u + _F_HIGH * v * v) + _F_INFLOW * (v_i - w) * v + _F_COUPLE * B_MR * u * v
+    )  # fmt: skip
+    beta_1c = (
+        _F_A * B_MR + _F_ON * q - _F_CROSS * p - _F_DIHEDRAL * theta_0 * u
+        + B_MR * (_F_HIGH * u * u + _F_LOW * v * v) + _F_INFLOW * (v_i - w) * u + _F_COUPLE * A_MR * u * v
+    )  # fmt: skip
+    return beta_1s, beta_1c
+
+
+def _inflow_map(
+    params: Params, u: float, v: float, w: float, beta_1s: float, beta_1c: float,
+    theta_0: float, v_i: float, dw_r: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """One pass of (6.1)-(6.7) at a guessed v_i: (T, G(v_i), dG/dv_i).
+
+    G is the inflow that the thrust at v_i demands; the solution is its fixed point.
+    `dw_r` = d w_r / d v_i, through the flapping's dependence on v_i (0 when the
+    flapping is held).
+    """
+    w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
+    w_b = w_r + (2.0 / 3.0) * params.Omega * params.R * theta_0  # (6.4)
+    k_thrust = params.rho * params.Omega * params.R**2 * params.a * params.B * params.c / 4.0
+    thrust = (w_b - v_i) * k_thrust  # (6.1)
+    half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
+    t = thrust / (2.0 * params.rho * params.A)
+    root = math.hypot(half_vhat2, t)
+    g2 = max(root - half_vhat2, 0.0)  # (6.7): v_i^2, >= 0 up to rounding
+    g = math.sqrt(g2)
+    if g == 0.0:
+        return thrust, 0.0, 0.0
+    d_half_vhat2 = w_r * dw_r - dw_r * v_i - w_r
+    d_t = k_thrust * (dw_r - 1.0) / (2.0 * params.rho * params.A)
+    d_g2 = (half_vhat2 * d_half_vhat2 + t * d_t) / root - d_half_vhat2
+    return thrust, g, d_g2 / (2.0 * g)
+
+
+def _solve(params: Params, inflow_at, v_i: float, context) -> tuple[float, float]:
+    """Fixed point v_i = G(v_i) by Newton's method, falling back to plain iteration.
+
+    `inflow_at(v_i)` returns (T, G, dG/dv_i). The report iterated 10 times from the
+    previous sample; this runs to convergence from a fixed start, so the result is a
+    function of the arguments alone.
+    """
+    for _ in range(_MAX_ITERATIONS):
+        thrust, g, dg = inflow_at(v_i)
+        slope = 1.0 - dg
+        step = (v_i - g) / slope if slope > 0.05 else v_i - g
+        v_new = v_i - step
+        if v_new < 0.0:  # Newton overshot below the physical branch: plain fixed-point step
+            v_new = g
+        if abs(v_new - v_i) <= _TOLERANCE * (1.0 + v_i):
+            return inflow_at(v_new)[0], v_new
+        v_i = v_new
+    raise RotorConvergenceError(f"thrust/inflow did not converge in {_MAX_ITERATIONS} iterations at {context()}")
+
+
+def _start(params: Params, theta_0: float) -> float:
+    """Initial inflow guess: momentum theory at the blade-element thrust with no inflow."""
+    k_thrust = params.rho * params.Omega * params.R**2 * params.a * params.B * params.c / 4.0
+    thrust = abs((2.0 / 3.0) * params.Omega * params.R * theta_0 * k_thrust)
+    return math.sqrt(thrust / (2.0 * params.rho * params.A))
+
+
+def thrust_inflow(
+    params: Params, *, u: float, v: float, w: float, beta_1s: float, beta_1c: float, theta_0: float,
+) -> tuple[float, float]:  # fmt: skip
+    """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence."""
+
+    def inflow_at(v_i: float):
+        return _inflow_map(params, u, v, w, beta_1s, beta_1c, theta_0, v_i, 0.0)
+
+    return _solve(params, inflow_at, _start(params, theta_0), lambda: dict(u=u, v=v, w=w, theta_0=theta_0))
+
+
+class MainRotor(NamedTuple):
+    T: float  # N, thrust along the TPP normal
+    v_i: float  # m/s, induced velocity
+    beta_1s: float  # rad, lateral flapping
+    beta_1c: float  # rad, longitudinal flapping
+
+
+def solve_main_rotor(
+    params: Params, *, u: float, v: float, w: float, p: float, q: float,
+    A_MR: float, B_MR: float, theta_0: float,
+) -> MainRotor:  # fmt: skip
+    """Thrust, inflow and flapping solved together: the flapping needs v_i (6.18)-(6.19),
+    the thrust needs the flapping (6.3). Flapping is affine in v_i, with slope
+    _F_INFLOW (v, u), which gives Newton's method its exact derivative."""
+    dw_r = _F_INFLOW * (u * u - v * v)  # d/dv_i of (beta_1c u - beta_1s v)
+
+    def flapping(v_i: float):
+        return main_rotor_flapping(params, p=p, q=q, A_MR=A_MR, B_MR=B_MR, u=u, v=v, w=w, v_i=v_i, theta_0=theta_0)
+
+    def inflow_at(v_i: float):
+        beta_1s, beta_1c = flapping(v_i)
+        return _inflow_map(params, u, v, w, beta_1s, beta_1c, theta_0, v_i, dw_r)
+
+    context = lambda: dict(u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)  # noqa: E731
+    thrust, v_i = _solve(params, inflow_at, _start(params, theta_0), context)
+    return MainRotor(thrust, v_i, *flapping(v_i))
+
+
+def main_rotor_drag(params: Params, T: float) -> float:
+    """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
+    return -(params.A_Q * abs(T) ** 1.5 + params.B_Q)
+
+
+def mixer(params: Params, *, A_SP: float, B_SP: float, beta_CR1s: float, beta_CR1c: float) -> tuple[float, float]:
+    """Main-rotor cyclic (A_MR, B_MR) [rad] from swash plate and control rotor (6.10)-(6.11)."""
+    return params.K_MR * A_SP + params.K_CR * beta_CR1s, params.K_MR * B_SP - params.K_CR * beta_CR1c
+
+
+def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: float, u_ped: float) -> float:
+    """Tail-rotor force T_TR [N] along +y_b (6.9), with the code's pedal sign (MODEL.md 6).
+
+    The yaw gyro is ideal: T_TR cancels the main rotor's yaw torque (its force's moment arm
+    and its drag), so the net yaw torque is u_ped l_t.
+    """
+    f_x = -T * math.sin(beta_1c)
+    f_y = T * math.sin(beta_1s)
+    yaw_main = params.l_m * f_y - params.y_m * f_x + main_rotor_drag(params, T) * math.cos(beta_1s) * math.cos(beta_1c)
+    return yaw_main / params.l_t - u_ped
+
+
+def rotor_wrench(
+    params: Params, *, T: float, u_ped: float, beta_1s: float, beta_1c: float,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:  # fmt: skip
+    """Rotor force and torque about the COG in FRD (5.12), (5.28), (5.29); no gravity."""
+    sb1s, cb1s = math.sin(beta_1s), math.cos(beta_1s)
+    sb1c, cb1c = math.sin(beta_1c), math.cos(beta_1c)
+    f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c  # main rotor along the TPP normal
+    t_tr = tail_rotor_thrust(params, T=T, beta_1s=beta_1s, beta_1c=beta_1c, u_ped=u_ped)
+    drag = main_rotor_drag(params, T)
+    r_x, r_y, r_z = params.l_m, params.y_m, -params.h_m  # main-rotor hub
+    t_x, t_z = -params.l_t, -params.h_t  # tail-rotor hub (y = 0)
+    force = (f_x, f_y + t_tr, f_z)
+    torque = (
+        r_y * f_z - r_z * f_y - t_z * t_tr + drag * sb1c,
+        r_z * f_x - r_x * f_z - drag * sb1s,
+        r_x * f_y - r_y * f_x + t_x * t_tr + drag * cb1s * cb1c,
+    )
+    return force, torque
+
+
+def control_rotor_derivatives(
+    params: Params, *, beta_CR1s: float, beta_CR1c: float, beta_CR1s_dot: float, beta_CR1c_dot: float,
+    A_SP: float, B_SP: float, p: float, q: float, p_dot: float, q_dot: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), MODEL.md 10.
+
+    The flybar's multiblade flapping under swash-plate feathering A_SP cos Psi + B_SP sin Psi
+    and body rates, derived in MODEL.md section 10 in place of the report's garbled
+    (6.12)-(6.17); with g = gamma_e / 8:
+        c'' = Omega^2 g (A_SP - s) - 2 Omega s' - g Omega c' - 2 Omega p + g Omega q + q'
+        s'' = Omega^2 g (B_SP + c) + 2 Omega c' - g Omega s' - 2 Omega q - g Omega p - p'
+    """
+    omega = params.Omega
+    g_omega = params.gamma_e / 8.0 * omega
+    c_ddot = (
+        g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * beta_CR1s_dot - g_omega * beta_CR1c_dot
+        - 2.0 * omega * p + g_omega * q + q_dot
+    )  # fmt: skip
+    s_ddot = (
+        g_omega * omega * (B_SP + beta_CR1c) + 2.0 * omega * beta_CR1c_dot - g_omega * beta_CR1s_dot
+        - 2.0 * omega * q - g_omega * p - p_dot
+    )  # fmt: skip
+    return beta_CR1s_dot, beta_CR1c_dot, s_ddot, c_ddot
+
+
+class RotorOutput(NamedTuple):
+    force: tuple[float, float, float]  # N, FRD, rotors only
+    torque: tuple[float, float, float]  # N m, FRD, about the COG
+    main_rotor: MainRotor
+    A_MR: float  # rad, mixed cyclic
+    B_MR: float  # rad
+    T_TR: float  # N, tail-rotor force along +y_b
+    Q: float  # N m, main-rotor drag torque
+
+
+def evaluate_rotor(
+    params: Params, *, u: float, v: float, w: float, p: float, q: float,
+    beta_CR1s: float, beta_CR1c: float, u_lat: float, u_long: float, u_col: float, u_ped: float,
+) -> RotorOutput:  # fmt: skip
+    """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench."""
+    A_MR, B_MR = mixer(params, A_SP=u_lat, B_SP=u_long, beta_CR1s=beta_CR1s, beta_CR1c=beta_CR1c)
+    main = solve_main_rotor(params, u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=u_col)
+    force, torque = rotor_wrench(params, T=main.T, u_ped=u_ped, beta_1s=main.beta_1s, beta_1c=main.beta_1c)
+    t_tr = tail_rotor_thrust(params, T=main.T, beta_1s=main.beta_1s, beta_1c=main.beta_1c, u_ped=u_ped)
+    return RotorOutput(force, torque, main, A_MR, B_MR, t_tr, main_rotor_drag(params, main.T))
