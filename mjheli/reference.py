@@ -6,15 +6,10 @@ import math
 
 import numpy as np
 
-from .frames import EulerSingularityError
-
+from .helicopter import rotor_step
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
-from .rotor import control_rotor_derivatives, evaluate_rotor
-from .state import (
-    BETA_CR1C, BETA_CR1C_DOT, BETA_CR1S, BETA_CR1S_DOT, P, Q, STATE_NAMES, NonFiniteError,
-    checked_inputs, checked_state,
-)  # fmt: skip
+from .state import STATE_NAMES, NonFiniteError, checked_inputs, checked_state
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -56,18 +51,9 @@ class ReferenceModel:
         params = self.params
         if not self.rotor:
             return [*rigid_body_derivatives(params, s[:12], _ZERO, _ZERO), 0.0, 0.0, 0.0, 0.0]
-        u_lat, u_long, u_col, u_ped = inputs
-        out = evaluate_rotor(
-            params, u=s[3], v=s[4], w=s[5], p=s[P], q=s[Q], beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
-            u_lat=u_lat, u_long=u_long, u_col=u_col, u_ped=u_ped,
-        )  # fmt: skip
-        body = rigid_body_derivatives(params, s[:12], out.force, out.torque)
-        flybar = control_rotor_derivatives(
-            params, beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
-            beta_CR1s_dot=s[BETA_CR1S_DOT], beta_CR1c_dot=s[BETA_CR1C_DOT],
-            A_SP=u_lat, B_SP=u_long, p=s[P], q=s[Q], p_dot=body[P], q_dot=body[Q],
-        )  # fmt: skip
-        return [*body, *flybar]
+        step = rotor_step(params, (*s[3:6], *s[9:12]), s[12:16], inputs)
+        body = rigid_body_derivatives(params, s[:12], step.rotor.force, step.rotor.torque)
+        return [*body, *step.control_rotor_rates]
 
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n RK4 steps with `inputs` held; returns the new state (a copy).
@@ -85,9 +71,7 @@ class ReferenceModel:
                 k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u)
                 k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
                 k4 = f([a + h * b for a, b in zip(s, k3)], u)
-            except (OverflowError, ValueError) as error:
-                if isinstance(error, EulerSingularityError):
-                    raise
+            except OverflowError as error:
                 raise NonFiniteError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             if not all(map(math.isfinite, s)):
