@@ -81,19 +81,28 @@ def _inflow_map(
 
 
 def _solve(params: Params, inflow_at, v_i: float, context) -> tuple[float, float]:
-    """Fixed point v_i = G(v_i) by Newton's method, falling back to plain iteration.
+    """The root of h(v_i) = v_i - G(v_i) by Newton's method inside a shrinking bracket.
 
-    `inflow_at(v_i)` returns (T, G, dG/dv_i). The report iterated 10 times from the
-    previous sample; this runs to convergence from a fixed start, so the result is a
-    function of the arguments alone.
+    `inflow_at(v_i)` returns (T, G, dG/dv_i). h(0) = -G(0) <= 0 and h grows without
+    bound (G grows like sqrt(v_i)), so a root is always bracketed; a Newton step that
+    leaves the bracket is replaced by bisection (or by doubling while no upper bound is
+    known). The report iterated 10 times from the previous sample; this converges from
+    a fixed start, so the result is a function of the arguments alone.
     """
+    low, high = 0.0, math.inf
     for _ in range(_MAX_ITERATIONS):
         thrust, g, dg = inflow_at(v_i)
+        h = v_i - g
+        if h == 0.0:
+            return thrust, v_i
+        if h < 0.0:
+            low = v_i
+        else:
+            high = v_i
         slope = 1.0 - dg
-        step = (v_i - g) / slope if slope > 0.05 else v_i - g
-        v_new = v_i - step
-        if v_new < 0.0:  # Newton overshot below the physical branch: plain fixed-point step
-            v_new = g
+        v_new = v_i - h / slope if slope > 0.0 else math.nan
+        if not low < v_new < high:
+            v_new = 0.5 * (low + high) if high < math.inf else 2.0 * v_i + 1.0
         if abs(v_new - v_i) <= _TOLERANCE * (1.0 + v_i):
             return inflow_at(v_new)[0], v_new
         v_i = v_new
