@@ -8,6 +8,7 @@ is ``name = [value, "unit"]`` inside a section; the loader checks the unit again
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from importlib import resources
@@ -105,25 +106,31 @@ class Params:
         if self.l_t <= 0.0:
             raise ParameterError(f"field 'l_t' must be positive (tail rotor behind the COG), got {self.l_t!r}")
 
-    @property
+    # Derived values are cached: the rotor model reads them several times every stage.
+    @functools.cached_property
     def A(self) -> float:
         """Main-rotor disc area [m^2]."""
         return math.pi * self.R**2
 
-    @property
+    @functools.cached_property
     def gamma(self) -> float:
         """Main-rotor Lock number rho a c R^4 / I_b."""
         return self.rho * self.a * self.c * self.R**4 / self.I_b
 
-    @property
+    @functools.cached_property
     def xi(self) -> float:
         """Control-rotor paddle factor -1 + (R_CR_P / R_CR)^4."""
         return -1.0 + (self.R_CR_P / self.R_CR) ** 4
 
-    @property
+    @functools.cached_property
     def gamma_e(self) -> float:
         """Control-rotor Lock number: only the paddles lift, gamma (1 - (R_CR_P/R_CR)^4) (MODEL.md 10)."""
         return -self.gamma * self.xi
+
+    @functools.cached_property
+    def thrust_constant(self) -> float:
+        """Blade-element thrust per unit of (w_b - v_i), rho Omega R^2 a B c / 4 [N s/m] (6.1)."""
+        return self.rho * self.Omega * self.R**2 * self.a * self.B * self.c / 4.0
 
     def replace(self, **changes: float) -> Params:
         """A copy with some fields changed, validated like any other parameter set."""

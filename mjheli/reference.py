@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from .helicopter import rotor_step
+from .rotor import RotorConvergenceError
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
 from .state import STATE_NAMES, NonFiniteError, checked_inputs, checked_state
@@ -71,7 +72,7 @@ class ReferenceModel:
                 k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u)
                 k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
                 k4 = f([a + h * b for a, b in zip(s, k3)], u)
-            except OverflowError as error:
+            except (OverflowError, RotorConvergenceError) as error:  # an absurd stage state
                 raise NonFiniteError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             if not all(map(math.isfinite, s)):

@@ -54,44 +54,45 @@ def main_rotor_flapping(
 
 
 def _inflow_map(
-    params: Params, u: float, v: float, w: float, beta_1s: float, beta_1c: float,
-    theta_0: float, v_i: float, dw_r: float,
+    params: Params, u: float, v: float, w_r: float, theta_0: float, v_i: float, dw_r: float,
 ) -> tuple[float, float, float]:  # fmt: skip
     """One pass of (6.1)-(6.7) at a guessed v_i: (T, G(v_i), dG/dv_i).
 
-    G is the inflow that the thrust at v_i demands; the solution is its fixed point.
-    `dw_r` = d w_r / d v_i, through the flapping's dependence on v_i (0 when the
-    flapping is held).
+    `w_r` is the rotor-normal inflow (6.3) at this v_i and `dw_r` its derivative d w_r / d v_i
+    (non-zero when the flapping, and so the disc's tilt, depends on v_i). G is the inflow that
+    the thrust at v_i demands; the solution is its fixed point.
     """
-    w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
-    w_b = w_r + (2.0 / 3.0) * params.Omega * params.R * theta_0  # (6.4)
-    k_thrust = params.rho * params.Omega * params.R**2 * params.a * params.B * params.c / 4.0
-    thrust = (w_b - v_i) * k_thrust  # (6.1)
+    k_thrust = params.thrust_constant
+    two_rho_a = 2.0 * params.rho * params.A
+    thrust = (w_r + (2.0 / 3.0) * params.Omega * params.R * theta_0 - v_i) * k_thrust  # (6.1), (6.4)
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
-    t = thrust / (2.0 * params.rho * params.A)
+    t = thrust / two_rho_a
     root = math.hypot(half_vhat2, t)
     g2 = max(root - half_vhat2, 0.0)  # (6.7): v_i^2, >= 0 up to rounding
     g = math.sqrt(g2)
     if g == 0.0:
         return thrust, 0.0, 0.0
     d_half_vhat2 = w_r * dw_r - dw_r * v_i - w_r
-    d_t = k_thrust * (dw_r - 1.0) / (2.0 * params.rho * params.A)
+    d_t = k_thrust * (dw_r - 1.0) / two_rho_a
     d_g2 = (half_vhat2 * d_half_vhat2 + t * d_t) / root - d_half_vhat2
     return thrust, g, d_g2 / (2.0 * g)
 
 
-def _solve(params: Params, inflow_at, v_i: float, context) -> tuple[float, float]:
-    """The root of h(v_i) = v_i - G(v_i) by Newton's method inside a shrinking bracket.
+def _solve(params: Params, u: float, v: float, w_r0: float, dw_r: float, theta_0: float, context):
+    """(T, v_i): the root of h(v_i) = v_i - G(v_i) by Newton's method in a shrinking bracket.
 
-    `inflow_at(v_i)` returns (T, G, dG/dv_i). h(0) = -G(0) <= 0 and h grows without
-    bound (G grows like sqrt(v_i)), so a root is always bracketed; a Newton step that
-    leaves the bracket is replaced by bisection (or by doubling while no upper bound is
-    known). The report iterated 10 times from the previous sample; this converges from
-    a fixed start, so the result is a function of the arguments alone.
+    The inflow w_r = w_r0 + dw_r v_i is affine in v_i. h(0) = -G(0) <= 0 and h grows without
+    bound (G grows like sqrt(v_i)), so a root is always bracketed; a Newton step that leaves
+    the bracket is replaced by bisection (or by doubling while no upper bound is known). The
+    report iterated 10 times from the previous sample; this converges from a fixed start, the
+    exact hover solution v^2 = a (w_b - v), so the result is a function of the arguments alone.
     """
+    a = params.thrust_constant / (2.0 * params.rho * params.A)
+    w_b0 = w_r0 + (2.0 / 3.0) * params.Omega * params.R * theta_0
+    v_i = 0.5 * (math.sqrt(a * a + 4.0 * a * w_b0) - a) if w_b0 > 0.0 else 0.0
     low, high = 0.0, math.inf
     for _ in range(_MAX_ITERATIONS):
-        thrust, g, dg = inflow_at(v_i)
+        thrust, g, dg = _inflow_map(params, u, v, w_r0 + dw_r * v_i, theta_0, v_i, dw_r)
         h = v_i - g
         if h == 0.0:
             return thrust, v_i
@@ -104,27 +105,17 @@ def _solve(params: Params, inflow_at, v_i: float, context) -> tuple[float, float
         if not low < v_new < high:
             v_new = 0.5 * (low + high) if high < math.inf else 2.0 * v_i + 1.0
         if abs(v_new - v_i) <= _TOLERANCE * (1.0 + v_i):
-            return inflow_at(v_new)[0], v_new
+            return _inflow_map(params, u, v, w_r0 + dw_r * v_new, theta_0, v_new, dw_r)[0], v_new
         v_i = v_new
     raise RotorConvergenceError(f"thrust/inflow did not converge in {_MAX_ITERATIONS} iterations at {context()}")
-
-
-def _start(params: Params, theta_0: float) -> float:
-    """Initial inflow guess: momentum theory at the blade-element thrust with no inflow."""
-    k_thrust = params.rho * params.Omega * params.R**2 * params.a * params.B * params.c / 4.0
-    thrust = abs((2.0 / 3.0) * params.Omega * params.R * theta_0 * k_thrust)
-    return math.sqrt(thrust / (2.0 * params.rho * params.A))
 
 
 def thrust_inflow(
     params: Params, *, u: float, v: float, w: float, beta_1s: float, beta_1c: float, theta_0: float,
 ) -> tuple[float, float]:  # fmt: skip
     """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence."""
-
-    def inflow_at(v_i: float):
-        return _inflow_map(params, u, v, w, beta_1s, beta_1c, theta_0, v_i, 0.0)
-
-    return _solve(params, inflow_at, _start(params, theta_0), lambda: dict(u=u, v=v, w=w, theta_0=theta_0))
+    w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
+    return _solve(params, u, v, w_r, 0.0, theta_0, lambda: dict(u=u, v=v, w=w, theta_0=theta_0))
 
 
 class MainRotor(NamedTuple):
@@ -139,20 +130,19 @@ def solve_main_rotor(
     A_MR: float, B_MR: float, theta_0: float,
 ) -> MainRotor:  # fmt: skip
     """Thrust, inflow and flapping solved together: the flapping needs v_i (6.18)-(6.19),
-    the thrust needs the flapping (6.3). Flapping is affine in v_i, with slope
-    _F_INFLOW (v, u), which gives Newton's method its exact derivative."""
+    the thrust needs the flapping (6.3).
+
+    The flapping is affine in v_i, beta = beta(v_i = 0) + _F_INFLOW v_i (v, u), so the disc's
+    inflow w_r is affine in v_i too and the coupled problem is one scalar equation.
+    """
+    beta_1s, beta_1c = main_rotor_flapping(
+        params, p=p, q=q, A_MR=A_MR, B_MR=B_MR, u=u, v=v, w=w, v_i=0.0, theta_0=theta_0
+    )
+    w_r0 = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3) at v_i = 0
     dw_r = _F_INFLOW * (u * u - v * v)  # d/dv_i of (beta_1c u - beta_1s v)
-
-    def flapping(v_i: float):
-        return main_rotor_flapping(params, p=p, q=q, A_MR=A_MR, B_MR=B_MR, u=u, v=v, w=w, v_i=v_i, theta_0=theta_0)
-
-    def inflow_at(v_i: float):
-        beta_1s, beta_1c = flapping(v_i)
-        return _inflow_map(params, u, v, w, beta_1s, beta_1c, theta_0, v_i, dw_r)
-
     context = lambda: dict(u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)  # noqa: E731
-    thrust, v_i = _solve(params, inflow_at, _start(params, theta_0), context)
-    return MainRotor(thrust, v_i, *flapping(v_i))
+    thrust, v_i = _solve(params, u, v, w_r0, dw_r, theta_0, context)
+    return MainRotor(thrust, v_i, beta_1s + _F_INFLOW * v * v_i, beta_1c + _F_INFLOW * u * v_i)
 
 
 def main_rotor_drag(params: Params, T: float) -> float:
@@ -171,30 +161,35 @@ def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: floa
     The yaw gyro is ideal: T_TR cancels the main rotor's yaw torque (its force's moment arm
     and its drag), so the net yaw torque is u_ped l_t.
     """
-    f_x = -T * math.sin(beta_1c)
-    f_y = T * math.sin(beta_1s)
-    yaw_main = params.l_m * f_y - params.y_m * f_x + main_rotor_drag(params, T) * math.cos(beta_1s) * math.cos(beta_1c)
-    return yaw_main / params.l_t - u_ped
+    return _wrench(params, T, u_ped, beta_1s, beta_1c)[2]
 
 
 def rotor_wrench(
     params: Params, *, T: float, u_ped: float, beta_1s: float, beta_1c: float,
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:  # fmt: skip
     """Rotor force and torque about the COG in FRD (5.12), (5.28), (5.29); no gravity."""
+    force, torque, _, _ = _wrench(params, T, u_ped, beta_1s, beta_1c)
+    return force, torque
+
+
+def _wrench(params: Params, T: float, u_ped: float, beta_1s: float, beta_1c: float):
+    """(force, torque, T_TR, Q): the main rotor along the TPP normal (5.12), its drag torque
+    along the same normal (5.24), (5.28), the tail rotor (6.9), moments about the COG (5.29)."""
     sb1s, cb1s = math.sin(beta_1s), math.cos(beta_1s)
     sb1c, cb1c = math.sin(beta_1c), math.cos(beta_1c)
-    f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c  # main rotor along the TPP normal
-    t_tr = tail_rotor_thrust(params, T=T, beta_1s=beta_1s, beta_1c=beta_1c, u_ped=u_ped)
+    f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c
     drag = main_rotor_drag(params, T)
     r_x, r_y, r_z = params.l_m, params.y_m, -params.h_m  # main-rotor hub
     t_x, t_z = -params.l_t, -params.h_t  # tail-rotor hub (y = 0)
+    yaw_main = r_x * f_y - r_y * f_x + drag * cb1s * cb1c  # what the tail rotor cancels
+    t_tr = yaw_main / params.l_t - u_ped
     force = (f_x, f_y + t_tr, f_z)
     torque = (
         r_y * f_z - r_z * f_y - t_z * t_tr + drag * sb1c,
         r_z * f_x - r_x * f_z - drag * sb1s,
-        r_x * f_y - r_y * f_x + t_x * t_tr + drag * cb1s * cb1c,
+        yaw_main + t_x * t_tr,
     )
-    return force, torque
+    return force, torque, t_tr, drag
 
 
 def control_rotor_derivatives(
@@ -239,6 +234,5 @@ def evaluate_rotor(
     """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench."""
     A_MR, B_MR = mixer(params, A_SP=u_lat, B_SP=u_long, beta_CR1s=beta_CR1s, beta_CR1c=beta_CR1c)
     main = solve_main_rotor(params, u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=u_col)
-    force, torque = rotor_wrench(params, T=main.T, u_ped=u_ped, beta_1s=main.beta_1s, beta_1c=main.beta_1c)
-    t_tr = tail_rotor_thrust(params, T=main.T, beta_1s=main.beta_1s, beta_1c=main.beta_1c, u_ped=u_ped)
-    return RotorOutput(force, torque, main, A_MR, B_MR, t_tr, main_rotor_drag(params, main.T))
+    force, torque, t_tr, drag = _wrench(params, main.T, u_ped, main.beta_1s, main.beta_1c)
+    return RotorOutput(force, torque, main, A_MR, B_MR, t_tr, drag)

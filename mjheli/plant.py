@@ -1,0 +1,223 @@
+"""The MuJoCo plant: the R-50 as one free rigid body in MuJoCo, flown by the shared rotor model.
+
+MuJoCo integrates the rigid body (quaternion free joint, gravity); `mjheli.helicopter.rotor_step`
+supplies the rotor forces and moments and the control-rotor derivatives, exactly as for the
+reference model, so the two plants differ only in how the rigid body is integrated.
+
+Frames (MODEL.md section 1, `mjheli.frames`): MuJoCo's world is the NED earth frame turned
+180 deg about x and its body frame is FLU; the free joint's linear qvel is the world-frame
+velocity, its angular qvel the body-frame rate. The state is converted at this boundary only.
+
+How a step runs. MuJoCo's RK4 calls the control callback inside the forward pass of each of
+its four stages, before `xfrc_applied` is used. The callback evaluates the rotor on that
+stage's state and writes (i) the wrench, rotated into the world frame, to
+``xfrc_applied[r50]`` (world force and torque at the COM) and (ii) the four control-rotor
+derivatives to ``ctrl[4:8]``. The control-rotor states are the activations of four
+integrator actuators (act' = ctrl, no force, models/r50.xml), so the same RK4 advances them
+together with the body: rotor evaluated at every stage, as in `ReferenceModel`. The pilot
+inputs sit in ``ctrl[0:4]`` (zero-gain actuators), where the callback reads them.
+
+Why RK4 with the rotor at every stage (measured on this 2-core machine; speed from
+scripts/bench.py, agreement as in tests/test_plant.py): largest plant/reference differences
+from 20 random states near hover with random constant inputs over 1 s, and from the
+operating point (state 0, u_col = 0.1026) over 5 s, with the cost of a step:
+
+    integrator              1 s, 20 states: velocity / attitude / rates   5 s: velocity   step
+    RK4, rotor per stage    1.1e-13 m/s  4.7e-15 rad  5.2e-15 rad/s       2.6e-15 m/s     ~120 us
+    Euler, rotor once       1.9e-3       3.4e-4       2.7e-3              1.1e-4          ~40 us
+    implicitfast, once      1.9e-3       3.3e-4       2.7e-3              1.1e-4          ~35 us
+
+Integrating the body once a step (flybar advanced alongside) is ~3x faster but first order:
+it misses the 1e-6 agreement by three orders of magnitude (and 1e-4 over 5 s). With RK4 the
+two plants agree to rounding. RK4's cost is the rotor model: four `rotor_step` calls of ~20-30 us
+each are 65-80 % of a step; MuJoCo itself (bare mj_step) is ~7 us, this module's frame
+conversions ~3 us a stage.
+
+The control callback is process-global. It is installed only while `step` or `forward`
+runs (compiling a model calls it too, on MuJoCo's own scratch data), dispatches by the MjData it receives (the bindings pass the caller's own object) so
+several plants can live in one process, chains to any callback that was installed before for
+other MjData, and is restored afterwards. An exception raised inside it propagates out of
+`mj_step` and so out of `step`. Autoreset is disabled: a diverging run raises
+`DivergenceError` with the time and the offending values, and never restarts silently.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
+from .helicopter import rotor_step
+from .rotor import RotorConvergenceError
+from .params import MODEL_DIR, R50, Params
+from .state import NonFiniteError, checked_inputs, checked_state
+
+SCENE = MODEL_DIR / "scene.xml"
+BODY = "r50"
+PILOT_INPUTS = slice(0, 4)  # ctrl: u_lat, u_long, u_col, u_ped
+CONTROL_ROTOR_RATES = slice(4, 8)  # ctrl: d/dt of act = the four control-rotor states
+
+
+class DivergenceError(NonFiniteError):
+    """The MuJoCo plant's solution left the finite numbers, or MuJoCo flagged it as diverging."""
+
+
+def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
+    """models/scene.xml with the body's mass and inertia, gravity and the timestep from `params`.
+
+    Contacts and autoreset are disabled whatever the file says: the plant flies in free air,
+    like the reference model, and must stop on divergence.
+    """
+    spec = mujoco.MjSpec.from_file(str(SCENE))
+    body = spec.body(BODY)
+    body.mass = params.m
+    body.inertia = [params.I_xx, params.I_yy, params.I_zz]  # principal; FRD and FLU share the diagonal
+    spec.option.timestep = timestep
+    spec.option.gravity = [0.0, 0.0, -params.g]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    return spec.compile()
+
+
+class MujocoPlant:
+    """The R-50 in MuJoCo, with the interface of `ReferenceModel`.
+
+    State and inputs as in `mjheli.state`; `state` reports Euler angles, but the attitude is a
+    quaternion inside, so theta = +-pi/2 is flown (the reported phi, psi split is then
+    arbitrary). With ``rotor=False`` the rotors are removed (no rotor wrench, control rotor at
+    rest). `model` and `data` are MuJoCo's, for viewers and tests.
+    """
+
+    def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
+        if not timestep > 0.0:
+            raise ValueError(f"timestep must be positive, got {timestep!r}")
+        self.params = params
+        self.timestep = float(timestep)
+        self.rotor = rotor
+        self.model = load_model(params, self.timestep)
+        self.data = mujoco.MjData(self.model)
+        body = self.model.body(BODY).id
+        d = self.data
+        # views into MjData, fetched once: the callback runs four times a step
+        self._qpos, self._qvel, self._act = d.qpos, d.qvel, d.act
+        self._xmat, self._xfrc = d.xmat[body], d.xfrc_applied[body]
+        self._pilot, self._rates = d.ctrl[PILOT_INPUTS], d.ctrl[CONTROL_ROTOR_RATES]
+        self._warnings = d.warning.number
+        self._matrix = np.zeros(9)
+        self.reset(np.zeros(16))
+
+    @property
+    def time(self) -> float:
+        return self.data.time
+
+    @property
+    def state(self) -> np.ndarray:
+        """The 16-vector of `mjheli.state` (a copy): NED position, FRD velocity, Euler, rates."""
+        qpos = self._qpos.tolist()
+        vx, vy, vz, wx, wy, wz = self._qvel.tolist()
+        mujoco.mju_quat2Mat(self._matrix, self._qpos[3:7])  # FLU -> MuJoCo world
+        m = self._matrix.tolist()
+        u, v, w = flip_yz(*rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), vx, vy, vz))
+        euler = quaternion_to_euler(*quaternion_ned_to_mujoco(*qpos[3:7]))
+        return np.array([*flip_yz(*qpos[0:3]), u, v, w, *euler, *flip_yz(wx, wy, wz), *self._act.tolist()])
+
+    def reset(self, state) -> None:
+        """Start from a 16-vector state at time 0, inputs zero."""
+        x, y, z, u, v, w, phi, theta, psi, p, q, r, *control_rotor = checked_state(state).tolist()
+        mujoco.mj_resetData(self.model, self.data)
+        self._qpos[0:3] = flip_yz(x, y, z)
+        self._qpos[3:7] = quaternion_ned_to_mujoco(*euler_to_quaternion(phi, theta, psi))
+        self._qvel[0:3] = flip_yz(*rotate(body_to_earth(phi, theta, psi), u, v, w))
+        self._qvel[3:6] = flip_yz(p, q, r)
+        self._act[:] = control_rotor
+
+    def step(self, inputs, n: int = 1) -> np.ndarray:
+        """Advance n physics steps with `inputs` held; returns the new state (a copy).
+
+        Raises `DivergenceError` naming the time and the values when the solution stops being
+        finite or MuJoCo warns (bad qpos/qvel/qacc/ctrl); the plant keeps that state for
+        inspection until `reset`. A rotor solve that fails at such a state is reported the same way.
+        """
+        self._pilot[:] = checked_inputs(inputs)
+        m, d = self.model, self.data
+        with _Installed(self):
+            for _ in range(int(n)):
+                try:
+                    mujoco.mj_step(m, d)
+                except RotorConvergenceError as error:  # the rotor met an absurd stage state
+                    self._check(cause=f"rotor model: {error}")
+                    raise
+                self._check()
+        return self.state
+
+    def forward(self, inputs) -> None:
+        """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
+        self._pilot[:] = checked_inputs(inputs)
+        with _Installed(self):
+            mujoco.mj_forward(self.model, self.data)
+        self._check()
+
+    def _apply_rotor(self) -> None:
+        """The control callback: rotor wrench and control-rotor rates at this integrator stage."""
+        R = self._xmat.tolist()  # FLU -> MuJoCo world at this stage's qpos
+        vx, vy, vz, wx, wy, wz = self._qvel.tolist()
+        u, v, w = flip_yz(*rotate((R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8]), vx, vy, vz))
+        p, q, r = flip_yz(wx, wy, wz)
+        step = rotor_step(self.params, (u, v, w, p, q, r), self._act.tolist(), self._pilot.tolist())
+        self._xfrc[:] = (*rotate(R, *flip_yz(*step.rotor.force)), *rotate(R, *flip_yz(*step.rotor.torque)))
+        self._rates[:] = step.control_rotor_rates
+
+    def _check(self, cause: str | None = None) -> None:
+        """Raise `DivergenceError` if MuJoCo warned, the state is not finite, or `cause` says why."""
+        finite = math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._act.tolist()))
+        if finite and not self._warnings.any() and cause is None:
+            return
+        warned = [
+            f"{mujoco.mjtWarning(i).name} (index {self.data.warning[i].lastinfo})"
+            for i in np.flatnonzero(self._warnings)
+        ]
+        raise DivergenceError(
+            f"MuJoCo plant diverged at t = {self.data.time:.4f} s"
+            + (f"; MuJoCo warnings: {', '.join(warned)}" if warned else "")
+            + (f"; {cause}" if cause else "")
+            + f"; qpos = {self._qpos.tolist()}, qvel = {self._qvel.tolist()}, act = {self._act.tolist()}"
+        )
+
+
+# The control callback is process-global: plants register their MjData while they step.
+_active: dict[int, MujocoPlant] = {}
+_previous = None  # the callback installed before ours, for other MjData
+
+
+def _dispatch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+    plant = _active.get(id(d))
+    if plant is not None:
+        plant._apply_rotor()
+    elif _previous is not None:
+        _previous(m, d)
+
+
+class _Installed:
+    """Context: `plant` receives the control callback (if it has a rotor); restored on exit."""
+
+    __slots__ = ("plant",)
+
+    def __init__(self, plant: MujocoPlant):
+        self.plant = plant
+
+    def __enter__(self) -> None:
+        global _previous
+        if not self.plant.rotor:
+            return
+        if not _active:
+            _previous = mujoco.get_mjcb_control()
+            mujoco.set_mjcb_control(_dispatch)
+        _active[id(self.plant.data)] = self.plant
+
+    def __exit__(self, *exc) -> None:
+        global _previous
+        if _active.pop(id(self.plant.data), None) is not None and not _active:
+            mujoco.set_mjcb_control(_previous)
+            _previous = None
