@@ -1,0 +1,192 @@
+"""The `mjheli` command: `mjheli fly` (the main job) and `mjheli scenarios` (Table 11.5)."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import math
+import operator
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .state import STATE_NAMES
+
+DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
+DEFAULT_RECORDING = "mjheli-fly.rrd"
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr; silent when stderr is not a terminal."""
+
+    def __init__(self, stream=sys.stderr, width: int = 30):
+        self.stream = stream
+        self.width = width
+        self.live = stream.isatty()
+
+    def __call__(self, done: int, total: int, label: str) -> None:
+        if not self.live:
+            return
+        filled = self.width * done // max(total, 1)
+        self.stream.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {label:<40}")
+        if done == total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _number(text: str) -> float:
+    """A finite number written as arithmetic on literals and pi, e.g. "pi/4" or "-0.2"."""
+    operators = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
+
+    def value(node: ast.AST) -> float:
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return math.pi
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            return -value(node.operand) if isinstance(node.op, ast.USub) else value(node.operand)
+        if isinstance(node, ast.BinOp) and type(node.op) in operators:
+            return operators[type(node.op)](value(node.left), value(node.right))
+        raise ValueError("only numbers, pi and + - * / are allowed")
+
+    try:
+        number = value(ast.parse(text, mode="eval").body)
+    except (SyntaxError, ValueError, ZeroDivisionError) as error:
+        raise argparse.ArgumentTypeError(f"cannot read {text!r} as a number: {error}") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return number
+
+
+def _offset(text: str) -> tuple[str, float]:
+    """NAME=VALUE for an initial offset from hover, e.g. phi=pi/4."""
+    name, sep, value = text.partition("=")
+    if not sep or name not in STATE_NAMES:
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(STATE_NAMES)}, got {text!r}")
+    return name, _number(value)
+
+
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"duration must be a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"duration must be positive and finite, got {text!r}")
+    return value
+
+
+def _cases(text: str) -> list[int]:
+    from .flight import SCENARIOS
+
+    try:
+        cases = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"cases must be a comma-separated list such as 1,4,10, got {text!r}") from None
+    unknown = [case for case in cases if case not in SCENARIOS]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"no such case(s) {unknown}: Table 11.5 has cases 1-10")
+    return cases
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mjheli", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    fly = commands.add_parser(
+        "fly",
+        help="fly a report scenario on the MuJoCo plant, the reference model alongside, and record it",
+        description="Fly one scenario on the MuJoCo plant with the hover controller, replay its inputs on the "
+        "reference model, save a rerun recording and print a summary.",
+    )
+    start = fly.add_mutually_exclusive_group()
+    start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
+                       help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")  # fmt: skip
+    start.add_argument("--offset", type=_offset, action="append", metavar="NAME=VALUE",
+                       help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")  # fmt: skip
+    fly.add_argument("--design", choices=("derived", "paper"), default="derived", help="controller design")
+    fly.add_argument("--duration", type=_duration, default=20.0, help="seconds to fly (default 20)")
+    viewer = fly.add_argument_group("recording")
+    viewer.add_argument("--save", type=Path, default=None, metavar="PATH",
+                        help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING})")  # fmt: skip
+    viewer.add_argument("--spawn", action="store_true", help="also open the rerun viewer")
+    viewer.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
+                        help="also stream to a running viewer (default address if URL is left out)")  # fmt: skip
+    viewer.add_argument("--headless", action="store_true", help="no recording and no viewer: print the summary only")
+
+    scenarios = commands.add_parser("scenarios", help="fly the ten cases of Table 11.5 and print a table")
+    scenarios.add_argument("--plant", choices=("mujoco", "reference", "both"), default="both")
+    scenarios.add_argument("--design", choices=("derived", "paper", "both"), default="derived")
+    scenarios.add_argument("--duration", type=_duration, default=30.0, help="seconds per case (default 30)")
+    scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
+    scenarios.add_argument("--json", action="store_true", help="print one JSON object per case and plant")
+    return parser
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from .controller import HoverController
+    from .flight import SCENARIOS, ReplayDivergedError, fly, initial_state, make_plant, replay, saturation_share, time_to_hover
+
+    if args.headless and (args.spawn or args.connect is not None or args.save is not None):
+        print("mjheli fly: --headless records nothing; it cannot be combined with --save, --spawn or --connect",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if args.offset:
+        offsets, scenario, label = dict(args.offset), None, ", ".join(f"{k} = {v:g}" for k, v in args.offset)
+    else:
+        scenario = SCENARIOS[args.case or DEFAULT_CASE]
+        offsets, label = scenario.offsets, f"case {scenario.case}: {scenario.description}"
+    start = initial_state(offsets)
+    controller = HoverController(design=args.design)
+    case = scenario.case if scenario is not None else None
+    trajectory = fly(make_plant("mujoco"), controller, start, duration=args.duration, scenario=case)
+    try:
+        reference_states = replay(make_plant("reference"), trajectory)
+        reference_note = None
+    except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
+        reference_states, reference_note = None, str(error)
+
+    hover = time_to_hover(trajectory)
+    lines = [f"mjheli fly: {label}, {args.design} design, {args.duration:g} s on the MuJoCo plant"]
+    lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
+                 + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))  # fmt: skip
+    if reference_states is not None:
+        difference = np.abs(trajectory.state[:, 3:6] - reference_states[:, 3:6]).max()
+        lines.append(f"  largest MuJoCo/reference difference in body velocity: {difference:.3g} m/s")
+    else:
+        lines.append(f"  reference model not run alongside: {reference_note}")
+    saturated = saturation_share(trajectory)
+    lines.append("  samples saturated: " + ", ".join(f"{name} {share:.0%}" for name, share in saturated.items()))
+    if not args.headless:
+        from .recording import record
+
+        path = args.save or Path(DEFAULT_RECORDING)
+        record(trajectory, reference_states, path=path, spawn=args.spawn, connect=args.connect,
+               description="\n".join(lines))  # fmt: skip
+        lines.append(f"  recording: {path.resolve()}  (open with: rerun {path})")
+    print("\n".join(lines))
+    return 0
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    from .flight import format_table, run_scenarios
+
+    plants = ("mujoco", "reference") if args.plant == "both" else (args.plant,)
+    designs = ("derived", "paper") if args.design == "both" else (args.design,)
+    records = run_scenarios(
+        cases=args.cases or range(1, 11), plants=plants, designs=designs,
+        duration=args.duration, progress=ProgressBar(),
+    )  # fmt: skip
+    print(json.dumps(records, indent=2) if args.json else format_table(records))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    return _fly(args) if args.command == "fly" else _scenarios(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

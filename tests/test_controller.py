@@ -1,0 +1,107 @@
+"""The hover controller: gains against the report's recursion, stability, predictor, limits."""
+
+import numpy as np
+import pytest
+
+import mjheli.controller as controller_module
+from mjheli import ReferenceModel, trim
+from mjheli.controller import INPUT_LIMITS, HoverController, augmented_system, predictor_gain
+from mjheli.state import STATE_NAMES
+from mjheli.trajectory import MEASUREMENT_NAMES
+
+MEASURED = [STATE_NAMES.index(name) for name in MEASUREMENT_NAMES]
+
+
+@pytest.fixture(scope="module", params=["paper", "derived"])
+def controller(request):
+    return HoverController(request.param)
+
+
+def test_gain_matches_the_reports_2000_step_riccati_recursion(controller):
+    """riccaticontrol.m: L = (Q2 + G'SG)^-1 G'S Phi, S = Q1 + Phi'S(Phi - G L), 2000 times from S = I."""
+    Phi, Gamma = augmented_system(controller.plant, controller.weights.integrated)
+    w = controller.weights
+    Q1 = np.diag(np.concatenate([w.Q1s, [w.Q1d], w.Q1i]))
+    Q2 = np.diag(w.Q2)
+    S = np.eye(len(Q1))
+    for _ in range(2000):
+        L = np.linalg.solve(Q2 + Gamma.T @ S @ Gamma, Gamma.T @ S @ Phi)
+        S = Q1 + Phi.T @ S @ (Phi - Gamma @ L)
+    assert np.abs(L - controller.L).max() <= 1e-4 * np.abs(controller.L).max()
+
+
+def test_closed_loop_spectral_radius(controller):
+    """Plant + predictor + integrators on the design model. The derived loop is strictly
+    stable; the paper's seven integrators leave three input-invariant combinations at exactly 1
+    (the integrals of p, q, r duplicate phi, theta, psi), the rest strictly inside."""
+    magnitudes = np.sort(np.abs(np.linalg.eigvals(controller.closed_loop_matrix())))[::-1]
+    if controller.design == "derived":
+        assert magnitudes[0] < 0.99
+    else:
+        assert magnitudes[:3] == pytest.approx(1.0, abs=1e-9)
+        assert magnitudes[3] < 0.999
+
+
+def test_measurement_noise_regularisation_is_negligible(monkeypatch):
+    paper = HoverController("paper")
+    monkeypatch.setattr(controller_module, "MEASUREMENT_NOISE_FLOOR", 1e-14)
+    K_smaller = predictor_gain(paper.plant, paper.weights.R_ex, paper.weights.R_ey)
+    assert np.abs(K_smaller - paper.K).max() <= 1e-6 * np.abs(paper.K).max()
+
+
+def test_saturation_is_table_9_1():
+    assert INPUT_LIMITS.tolist() == [[-0.175, 0.175], [-0.175, 0.175], [0.0, 0.175], [-52.0, 52.0]]
+    clipped = HoverController.saturate([1.0, -1.0, -0.01, 100.0])
+    assert clipped.tolist() == [0.175, -0.175, 0.0, 52.0]
+    inside = [0.1, -0.1, 0.1, 10.0]
+    assert HoverController.saturate(inside).tolist() == inside
+
+
+def test_predictor_converges_to_the_reference_state_open_loop():
+    """From an estimate at the trim, the predictor finds a roll/pitch offset it cannot measure,
+    while small open-loop inputs excite the helicopter."""
+    derived = HoverController("derived")
+    hover = trim()
+    model = ReferenceModel()
+    start = hover.state.copy()
+    start[STATE_NAMES.index("phi")] += 0.01
+    start[STATE_NAMES.index("theta")] -= 0.01
+    model.reset(start)
+    names = [STATE_NAMES.index(name) for name in derived.estimate_names]
+    initial_error = np.abs(derived.estimate - start[names]).max()
+    for k in range(100):  # 2 s
+        wiggle = 1e-3 * np.array([np.sin(3 * k * 0.02), np.cos(2 * k * 0.02), 0.0, 0.0])
+        derived.predict(model.state[MEASURED] - derived.operating_outputs, wiggle)
+        model.step(hover.inputs + wiggle, n=20)
+    error = np.abs(derived.estimate - model.state[names])
+    assert initial_error == pytest.approx(0.01, rel=0.01)
+    assert error.max() < 0.02 * initial_error
+
+
+def test_integrators_hold_while_saturated():
+    """Anti-windup (derived): in a sample whose command saturates, x_i does not change."""
+    derived = HoverController("derived")
+    hover = trim()
+    model = ReferenceModel()
+    start = hover.state.copy()
+    start[STATE_NAMES.index("w")] += 10.0  # descending fast: collective saturates at its top
+    model.reset(start)
+    saturated_samples = 0
+    for _ in range(50):
+        before = derived.integrators
+        command = derived.update(model.state[MEASURED])
+        applied = derived.saturate(command)
+        if np.any(applied != command):
+            saturated_samples += 1
+            assert np.array_equal(derived.integrators, before)
+        else:
+            assert not np.array_equal(derived.integrators, before)
+        model.step(applied, n=20)
+    assert saturated_samples >= 5
+
+
+def test_paper_design_matches_the_report_setup():
+    paper = HoverController("paper")
+    assert paper.model.K_dist == -0.1226 and not paper.anti_windup
+    assert paper.operating_inputs.tolist() == [0.0, 0.0, 0.1026, 0.0]
+    assert paper.weights.integrated == MEASUREMENT_NAMES

@@ -1,0 +1,171 @@
+"""The rerun recording: a saved .rrd holds the entities, the sim_time timeline and the trajectory's values."""
+
+from __future__ import annotations
+
+import collections
+import time
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from mjheli import ReferenceModel, trim
+from mjheli.controller import INPUT_LIMITS
+from mjheli.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
+from mjheli.recording import TIMELINE, blueprint, log_flight, new_stream, save_recording
+from mjheli.state import EULER, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
+from mjheli.trajectory import MEASUREMENT_NAMES, Trajectory
+
+SAMPLE = 0.02  # s, the controller's period
+ESTIMATE_NAMES = ("u", "v", "w", "phi", "theta")
+
+
+def _fly(offset: dict[int, float], seconds: float = 2.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The reference model from hover + `offset` under trim inputs, with a saturating lateral step at the end."""
+    hover = trim()
+    model = ReferenceModel()
+    start = hover.state.copy()
+    for index, value in offset.items():
+        start[index] += value
+    model.reset(start)
+    n = round(seconds / SAMPLE) + 1
+    times = SAMPLE * np.arange(n)
+    commanded = np.tile(hover.inputs, (n, 1))
+    commanded[-5:, U_LAT] = 0.3  # beyond the 0.175 rad limit
+    applied = np.clip(commanded, INPUT_LIMITS[:, 0], INPUT_LIMITS[:, 1])
+    states = [model.state]
+    for inputs in applied[:-1]:
+        states.append(model.step(inputs, n=20))
+    return times, np.array(states), commanded, applied
+
+
+@pytest.fixture(scope="module")
+def flight() -> tuple[Trajectory, np.ndarray]:
+    times, states, commanded, applied = _fly({PHI: 0.05})
+    _, reference_states, _, _ = _fly({PHI: 0.04})
+
+    def columns(names):
+        return states[:, [STATE_NAMES.index(name) for name in names]]
+
+    trajectory = Trajectory(
+        time=times, state=states, commanded=commanded, applied=applied,
+        estimate=columns(ESTIMATE_NAMES) + 0.01, estimate_names=ESTIMATE_NAMES,
+        measurement=columns(MEASUREMENT_NAMES), plant="mujoco", design="derived", scenario=None,
+    )  # fmt: skip
+    return trajectory, reference_states
+
+
+@pytest.fixture(scope="module")
+def recording(flight, tmp_path_factory):
+    trajectory, reference_states = flight
+    path = tmp_path_factory.mktemp("rrd") / "flight.rrd"
+    assert save_recording(trajectory, reference_states, path, description="test *flight*") == path
+    return path, _read(path)
+
+
+def _read(path) -> dict[tuple[str, str], tuple[np.ndarray | None, list]]:
+    """{(entity, component): (sim_time in ns or None when static, values per row)} of a .rrd file."""
+    rows = collections.defaultdict(list)
+    for chunk in RrdReader(path).store().stream():
+        batch = chunk.to_record_batch()
+        times = batch.column(TIMELINE).cast("int64").to_numpy() if TIMELINE in batch.column_names else None
+        for name in batch.column_names:
+            if name != TIMELINE and not name.startswith("rerun.controls"):
+                rows[(chunk.entity_path, name)].append((times, batch.column(name).to_pylist()))
+    columns = {}
+    for key, parts in rows.items():
+        if parts[0][0] is None:
+            columns[key] = (None, [value for _, values in parts for value in values])
+        else:
+            times = np.concatenate([t for t, _ in parts])
+            values = [value for _, vs in parts for value in vs]
+            order = np.argsort(times, kind="stable")
+            columns[key] = (times[order], [values[i] for i in order])
+    return columns
+
+
+def _series(columns, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    times, values = columns[(f"/{entity}", "Scalars:scalars")]
+    return times, np.array(values)
+
+
+def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording):
+    trajectory, reference_states = flight
+    _, columns = recording
+    nanoseconds = np.round(trajectory.time * 1e9).astype(np.int64)
+    for entity, expected in [
+        ("signals/velocity/mujoco", trajectory.state[:, VELOCITY]),
+        ("signals/velocity/reference", reference_states[:, VELOCITY]),
+        ("signals/difference/velocity", trajectory.state[:, VELOCITY] - reference_states[:, VELOCITY]),
+        ("signals/attitude/reference", reference_states[:, EULER]),
+        ("signals/inputs/applied", trajectory.applied),
+        ("signals/inputs/commanded", trajectory.commanded),
+        ("signals/estimate", trajectory.estimate),
+        ("signals/measurement", trajectory.measurement),
+    ]:
+        times, values = _series(columns, entity)
+        np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
+        np.testing.assert_array_equal(values, expected, err_msg=entity)  # Scalars are float64: exact
+    assert np.abs(trajectory.commanded - trajectory.applied).max() > 0.1  # the test saturates
+    times, limits = _series(columns, "signals/inputs/upper")
+    np.testing.assert_array_equal(times, nanoseconds[[0, -1]])
+    np.testing.assert_array_equal(limits, [INPUT_LIMITS[:, 1]] * 2)
+
+
+def test_series_are_named_by_the_state_layout(recording):
+    _, columns = recording
+    _, names = columns[("/signals/velocity/reference", "SeriesLines:names")]
+    assert names == [["u (reference)", "v (reference)", "w (reference)"]]
+    _, names = columns[("/signals/inputs/applied", "SeriesLines:names")]
+    assert names == [[f"{name} (applied)" for name in INPUT_NAMES]]
+
+
+def test_the_pose_is_in_mujocos_z_up_world(flight, recording):
+    trajectory, reference_states = flight
+    _, columns = recording
+    for entity, states in [("world/heli", trajectory.state), ("world/reference", reference_states)]:
+        times, translation = columns[(f"/{entity}", "Transform3D:translation")]
+        assert len(times) == len(trajectory.time)
+        expected = [flip_yz(*row) for row in states[:, POSITION]]
+        np.testing.assert_allclose(np.array(translation)[:, 0], expected, rtol=1e-6, atol=1e-6)  # float32
+        _, quaternion = columns[(f"/{entity}", "Transform3D:quaternion")]
+        wxyz = [quaternion_ned_to_mujoco(*euler_to_quaternion(*row)) for row in states[:, EULER]]
+        np.testing.assert_allclose(np.array(quaternion)[:, 0], np.array(wxyz)[:, [1, 2, 3, 0]], atol=1e-6)
+    for entity in ("world/heli/main_rotor", "world/heli/thrust", "world/heli/tail_rotor", "world/path/mujoco"):
+        assert any(key[0] == f"/{entity}" for key in columns), entity
+    _, thrust = _series(columns, "signals/thrust/mujoco")
+    assert thrust[0, 0] == pytest.approx(435.39, rel=1e-3)  # near hover: about m g
+
+
+def test_description_and_blueprint_are_saved(recording):
+    path, columns = recording
+    _, text = columns[("/description", "TextDocument:text")]
+    assert text[-1][0].startswith("# mjheli flight") and "test *flight*" in text[-1][0]
+    _, media = columns[("/description", "TextDocument:media_type")]
+    assert media == [["text/markdown"]]
+    assert RrdReader(path).blueprints(), "the blueprint store is missing"
+
+
+def test_log_flight_without_reference_and_to_an_in_memory_stream(flight):
+    trajectory, _ = flight
+    stream = new_stream()
+    log_flight(stream, trajectory, None, description="no reference")
+    stream.flush()
+    blueprint()  # builds on its own
+    with pytest.raises(ValueError, match="reference_states"):
+        log_flight(stream, trajectory, trajectory.state[:-1])
+
+
+def test_logging_a_30_s_flight_is_cheap(flight, tmp_path):
+    """1501 samples: logging must stay well under 20 % of the ~3 s the flight itself costs."""
+    trajectory, reference_states = flight
+    repeat = 15  # 101 samples -> 1515
+    long = Trajectory(
+        time=SAMPLE * np.arange(repeat * len(trajectory.time)),
+        **{name: np.tile(getattr(trajectory, name), (repeat, 1)) for name in
+           ("state", "commanded", "applied", "estimate", "measurement")},
+        estimate_names=trajectory.estimate_names, plant="mujoco", design="derived",
+    )  # fmt: skip
+    start = time.perf_counter()
+    save_recording(long, np.tile(reference_states, (repeat, 1)), tmp_path / "long.rrd")
+    assert time.perf_counter() - start < 0.6
