@@ -42,11 +42,10 @@ import numpy as np
 
 from .linear import DiscreteModel, LinearModel, discretise, linearise, paper_model
 from .params import R50, Params
-from .state import INPUT_NAMES, STATE_NAMES
+from .state import INPUT_LIMITS, INPUT_NAMES, STATE_NAMES
 from .trajectory import MEASUREMENT_NAMES
 
 SAMPLE_TIME = 0.02  # s, the report's 20 ms
-INPUT_LIMITS = np.array([[-0.175, 0.175], [-0.175, 0.175], [0.0, 0.175], [-52.0, 52.0]])  # Table 9.1; rad, rad, rad, N
 
 # R_ey = 0 in the report is singular; this regularisation (relative to the largest R_ex entry)
 # moves the predictor gain by < 1e-6 relative (tests/test_controller.py).

@@ -113,6 +113,15 @@ def _disturbance_column(state_names: tuple[str, ...]) -> np.ndarray:
     return B_d
 
 
+def _operating_point(params: Params, state, inputs) -> tuple[np.ndarray, np.ndarray]:
+    """(state, inputs) as float arrays; whichever is None comes from the hover trim."""
+    if state is None or inputs is None:
+        hover = trim(params)
+        state = hover.state if state is None else state
+        inputs = hover.inputs if inputs is None else inputs
+    return np.array(state, dtype=float), np.array(inputs, dtype=float)
+
+
 def central_jacobian(f, x0: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """d f / d x at x0 by central differences, column j with step steps[j]."""
     columns = []
@@ -133,12 +142,7 @@ def linearise(params: Params = R50, operating_state=None, operating_inputs=None,
     operating point: the constant the linear model misses there (0 at a true trim, -0.0616
     m/s^2 at the report's point).
     """
-    if operating_state is None or operating_inputs is None:
-        hover = trim(params)
-        operating_state = hover.state if operating_state is None else operating_state
-        operating_inputs = hover.inputs if operating_inputs is None else operating_inputs
-    state0 = np.array(operating_state, dtype=float)
-    inputs0 = np.array(operating_inputs, dtype=float)
+    state0, inputs0 = _operating_point(params, operating_state, operating_inputs)
     model = ReferenceModel(params)
     reduced = slice(Z + 1, None)
 
@@ -202,12 +206,7 @@ def flapping_held_jacobian(params: Params = R50, operating_state=None, operating
     columns PAPER_STATES) and B (9 x 4); the flapping rows have no counterpart (the report's
     first-order flapping is compared by its step response instead). Defaults to the trim.
     """
-    if operating_state is None or operating_inputs is None:
-        hover = trim(params)
-        operating_state = hover.state if operating_state is None else operating_state
-        operating_inputs = hover.inputs if operating_inputs is None else operating_inputs
-    state0 = np.array(operating_state, dtype=float)
-    inputs0 = np.array(operating_inputs, dtype=float)
+    state0, inputs0 = _operating_point(params, operating_state, operating_inputs)
     body = (*state0[VELOCITY], *state0[RATES])
     flapping0 = rotor_step(params, body, state0[CONTROL_ROTOR], inputs0).rotor.main_rotor
     rigid = PAPER_STATES[:9]

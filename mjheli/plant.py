@@ -52,7 +52,7 @@ from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_
 from .helicopter import rotor_step
 from .rotor import RotorConvergenceError
 from .params import MODEL_DIR, R50, Params
-from .state import NonFiniteError, checked_inputs, checked_state
+from .state import NonFiniteError, checked_inputs, checked_state, checked_timestep
 
 SCENE = MODEL_DIR / "scene.xml"
 BODY = "r50"
@@ -91,10 +91,8 @@ class MujocoPlant:
     """
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
-        if not timestep > 0.0:
-            raise ValueError(f"timestep must be positive, got {timestep!r}")
         self.params = params
-        self.timestep = float(timestep)
+        self.timestep = checked_timestep(timestep)
         self.rotor = rotor
         self.model = load_model(params, self.timestep)
         self.data = mujoco.MjData(self.model)

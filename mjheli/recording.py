@@ -30,11 +30,11 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .controller import INPUT_LIMITS
 from .frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from .params import R50, Params
 from .rotor import evaluate_rotor
 from .state import (
+    INPUT_LIMITS,
     BETA_CR1C,
     BETA_CR1S,
     CONTROL_ROTOR,
@@ -287,6 +287,7 @@ def _tilt_from_z(normal: np.ndarray) -> np.ndarray:
     """Quaternions (x, y, z, w) of the shortest rotations taking +z to the unit vectors `normal`."""
     x, y, z = normal.T
     q = np.c_[-y, x, np.zeros_like(z), 1.0 + z]  # (z cross n, 1 + z . n), then normalised
+    q[np.linalg.norm(q, axis=1) < 1e-9] = (1.0, 0.0, 0.0, 0.0)  # n = -z: half a turn about x
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 

@@ -10,7 +10,7 @@ from .helicopter import rotor_step
 from .rotor import RotorConvergenceError
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
-from .state import STATE_NAMES, NonFiniteError, checked_inputs, checked_state
+from .state import STATE_NAMES, NonFiniteError, checked_inputs, checked_state, checked_timestep
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -24,10 +24,8 @@ class ReferenceModel:
     """
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
-        if not timestep > 0.0:
-            raise ValueError(f"timestep must be positive, got {timestep!r}")
         self.params = params
-        self.timestep = float(timestep)
+        self.timestep = checked_timestep(timestep)
         self.rotor = rotor
         self._state = np.zeros(16)
         self._time = 0.0

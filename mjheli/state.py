@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 STATE_NAMES = (
@@ -12,6 +14,8 @@ STATE_NAMES = (
     "beta_CR1s", "beta_CR1c", "beta_CR1s_dot", "beta_CR1c_dot",  # control-rotor flapping [rad, rad/s]
 )  # fmt: skip
 INPUT_NAMES = ("u_lat", "u_long", "u_col", "u_ped")  # [rad, rad, rad, N]
+# Actuator ranges of Table 9.1, rows as INPUT_NAMES: [lower, upper]
+INPUT_LIMITS = np.array([[-0.175, 0.175], [-0.175, 0.175], [0.0, 0.175], [-52.0, 52.0]])
 
 (X, Y, Z, U, V, W, PHI, THETA, PSI, P, Q, R,
  BETA_CR1S, BETA_CR1C, BETA_CR1S_DOT, BETA_CR1C_DOT) = range(16)  # fmt: skip
@@ -46,3 +50,11 @@ def checked_state(state) -> np.ndarray:
 
 def checked_inputs(inputs) -> np.ndarray:
     return checked_vector(inputs, INPUT_NAMES, "inputs")
+
+
+def checked_timestep(timestep) -> float:
+    """A plant's physics step [s]: a positive, finite number."""
+    value = float(timestep)
+    if not (math.isfinite(value) and value > 0.0):
+        raise ValueError(f"timestep must be a positive, finite number of seconds, got {timestep!r}")
+    return value

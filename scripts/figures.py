@@ -3,7 +3,7 @@
     python scripts/figures.py OUT_DIR [--cases 1 2 ...] [--duration 30] [--plant mujoco]
 
 Writes case<N>_velocity.png, case<N>_attitude.png, case<N>_cyclic_collective.png and
-case<N>_pedal.png per case. Needs matplotlib (not a declared dependency of mjheli).
+case<N>_pedal.png per case. Needs matplotlib: pip install ".[figures]" (the test extra has it too).
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ import pytest
 
 import mjheli.controller as controller_module
 from mjheli import ReferenceModel, trim
-from mjheli.controller import INPUT_LIMITS, HoverController, augmented_system, predictor_gain
+from mjheli.controller import HoverController, augmented_system, predictor_gain
+from mjheli.state import INPUT_LIMITS
 from mjheli.state import STATE_NAMES
 from mjheli.trajectory import MEASUREMENT_NAMES
 

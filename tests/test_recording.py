@@ -10,7 +10,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from mjheli import ReferenceModel, trim
-from mjheli.controller import INPUT_LIMITS
+from mjheli.state import INPUT_LIMITS
 from mjheli.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from mjheli.recording import TIMELINE, blueprint, log_flight, new_stream, save_recording
 from mjheli.state import EULER, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
