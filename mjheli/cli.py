@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .controller import SAMPLE_TIME
 from .state import STATE_NAMES
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
@@ -68,13 +69,23 @@ def _offset(text: str) -> tuple[str, float]:
     return name, _number(value)
 
 
+class _Offsets(argparse.Action):
+    """Collects repeated --offset NAME=VALUE; a name given twice is an error, not a silent overwrite."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        offsets = list(getattr(namespace, self.dest) or [])
+        if value[0] in dict(offsets):
+            raise argparse.ArgumentError(self, f"{value[0]} is given more than once")
+        setattr(namespace, self.dest, [*offsets, value])
+
+
 def _duration(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"duration must be a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0.0):
-        raise argparse.ArgumentTypeError(f"duration must be positive and finite, got {text!r}")
+    if not (math.isfinite(value) and value >= SAMPLE_TIME):
+        raise argparse.ArgumentTypeError(f"duration must be finite and at least one {SAMPLE_TIME} s controller sample, got {text!r}")
     return value
 
 
@@ -104,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     start = fly.add_mutually_exclusive_group()
     start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
                        help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")  # fmt: skip
-    start.add_argument("--offset", type=_offset, action="append", metavar="NAME=VALUE",
+    start.add_argument("--offset", type=_offset, action=_Offsets, metavar="NAME=VALUE",
                        help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")  # fmt: skip
     fly.add_argument("--design", choices=("derived", "paper"), default="derived", help="controller design")
     fly.add_argument("--duration", type=_duration, default=20.0, help="seconds to fly (default 20)")
@@ -125,14 +136,15 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _fly(args: argparse.Namespace) -> int:
+def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     from .controller import HoverController
     from .flight import SCENARIOS, ReplayDivergedError, fly, initial_state, make_plant, replay, saturation_share, time_to_hover
+    from .frames import EulerSingularityError
+    from .rotor import RotorConvergenceError
+    from .state import NonFiniteError
 
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
-        print("mjheli fly: --headless records nothing; it cannot be combined with --save, --spawn or --connect",
-              file=sys.stderr)  # fmt: skip
-        return 2
+        parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
     if args.offset:
         offsets, scenario, label = dict(args.offset), None, ", ".join(f"{k} = {v:g}" for k, v in args.offset)
     else:
@@ -141,7 +153,11 @@ def _fly(args: argparse.Namespace) -> int:
     start = initial_state(offsets)
     controller = HoverController(design=args.design)
     case = scenario.case if scenario is not None else None
-    trajectory = fly(make_plant("mujoco"), controller, start, duration=args.duration, scenario=case)
+    try:
+        trajectory = fly(make_plant("mujoco"), controller, start, duration=args.duration, scenario=case)
+    except (NonFiniteError, RotorConvergenceError, EulerSingularityError) as error:
+        print(f"mjheli fly: the MuJoCo flight failed: {error}", file=sys.stderr)
+        return 1
     try:
         reference_states = replay(make_plant("reference"), trajectory)
         reference_note = None
@@ -149,7 +165,7 @@ def _fly(args: argparse.Namespace) -> int:
         reference_states, reference_note = None, str(error)
 
     hover = time_to_hover(trajectory)
-    lines = [f"mjheli fly: {label}, {args.design} design, {args.duration:g} s on the MuJoCo plant"]
+    lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant"]
     lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                  + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))  # fmt: skip
     if reference_states is not None:
@@ -184,8 +200,9 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    return _fly(args) if args.command == "fly" else _scenarios(args)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    return _fly(args, parser) if args.command == "fly" else _scenarios(args)
 
 
 if __name__ == "__main__":

@@ -114,8 +114,10 @@ def fly(plant, controller: HoverController, initial_state, duration: float = 30.
     hold the applied input over the next 20 ms of plant steps. The last row's command is not
     flown. Plant errors (EulerSingularityError, NonFiniteError) propagate.
     """
+    if not (math.isfinite(duration) and duration >= SAMPLE_TIME):
+        raise ValueError(f"duration must be finite and at least one {SAMPLE_TIME} s sample, got {duration!r}")
     n_steps = _steps_per_sample(plant)
-    n_rows = round(duration / SAMPLE_TIME) + 1
+    n_rows = round(duration / SAMPLE_TIME) + 1  # whole samples: the flight ends at the nearest one
     plant.reset(initial_state)
     controller.reset()
     states, commanded, applied, estimates = [], [], [], []

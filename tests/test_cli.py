@@ -1,0 +1,208 @@
+"""The `mjheli` command: `fly` end to end (summary and the .rrd it writes), its argument checks,
+`scenarios` (JSON and table) and the installed console script."""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import io
+import json
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from mjheli import cli
+from mjheli.controller import HoverController
+from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
+from mjheli.frames import flip_yz
+from mjheli.recording import TIMELINE
+from mjheli.state import POSITION, VELOCITY
+
+FLY_SECONDS = 1.0
+SUMMARY_LINES = ("time to hover:", "largest MuJoCo/reference difference in body velocity:", "samples saturated:")
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory):
+    """`mjheli fly --duration 1 --save f.rrd`: (exit code, stdout, the .rrd path)."""
+    path = tmp_path_factory.mktemp("fly") / "f.rrd"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = cli.main(["fly", "--duration", str(FLY_SECONDS), "--save", str(path)])
+    return code, out.getvalue(), path
+
+
+@pytest.fixture(scope="module")
+def same_flight():
+    """The CLI's default flight flown here: (MuJoCo trajectory, reference states)."""
+    start = initial_state(SCENARIOS[cli.DEFAULT_CASE].offsets)
+    trajectory = fly(make_plant("mujoco"), HoverController("derived"), start, duration=FLY_SECONDS)
+    return trajectory, replay(make_plant("reference"), trajectory)
+
+
+def _read(path: Path) -> dict[tuple[str, str], tuple[np.ndarray | None, list]]:
+    """{(entity, component): (sim_time in ns, or None when static; values by time)} of a .rrd file."""
+    parts = collections.defaultdict(list)
+    for chunk in RrdReader(path).store().stream():
+        batch = chunk.to_record_batch()
+        times = batch.column(TIMELINE).cast("int64").to_numpy() if TIMELINE in batch.column_names else None
+        for name in batch.column_names:
+            if name != TIMELINE and not name.startswith("rerun.controls"):
+                parts[chunk.entity_path, name].append((times, batch.column(name).to_pylist()))
+    columns = {}
+    for key, chunks in parts.items():
+        values = [value for _, rows in chunks for value in rows]
+        if chunks[0][0] is None:
+            columns[key] = (None, values)
+        else:
+            times = np.concatenate([t for t, _ in chunks])
+            order = np.argsort(times, kind="stable")
+            columns[key] = (times[order], [values[i] for i in order])
+    return columns
+
+
+def test_fly_prints_the_summary_and_the_recording_path(flown):
+    """`mjheli fly` returns 0 and prints time to hover, model difference, saturation and the path."""
+    code, out, path = flown
+    assert code == 0
+    assert out.startswith(f"mjheli fly: case {cli.DEFAULT_CASE}: phi = theta = psi = pi/4, derived design, 1 s")
+    for line in SUMMARY_LINES:
+        assert line in out, line
+    assert "(report: 14 s)" in out  # case 8 of Table 11.5
+    assert f"recording: {path.resolve()}" in out
+    assert path.stat().st_size > 10_000
+
+
+def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
+    """The .rrd holds both models' velocity and the applied inputs bit for bit, the pose to float32."""
+    _, _, path = flown
+    trajectory, reference_states = same_flight
+    columns = _read(path)
+    entities = {entity for entity, _ in columns}
+    for entity in ("world/heli", "world/reference", "signals/velocity/mujoco", "signals/velocity/reference",
+                   "signals/inputs/applied", "description"):  # fmt: skip
+        assert f"/{entity}" in entities, entity
+    nanoseconds = np.round(trajectory.time * 1e9).astype(np.int64)
+    assert len(nanoseconds) == 51 and nanoseconds[-1] == 1_000_000_000
+    for entity, expected in [
+        ("signals/velocity/mujoco", trajectory.state[:, VELOCITY]),
+        ("signals/velocity/reference", reference_states[:, VELOCITY]),
+        ("signals/inputs/applied", trajectory.applied),
+    ]:
+        times, values = columns[f"/{entity}", "Scalars:scalars"]
+        np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
+        np.testing.assert_array_equal(np.array(values), expected, err_msg=entity)  # float64 scalars: exact
+    times, translation = columns["/world/heli", "Transform3D:translation"]
+    np.testing.assert_array_equal(times, nanoseconds)
+    expected = np.array([flip_yz(*row) for row in trajectory.state[:, POSITION]])
+    np.testing.assert_allclose(np.array(translation)[:, 0], expected, rtol=1e-6, atol=1e-6)  # float32
+    assert np.ptp(expected, axis=0).max() > 0.1  # the helicopter moved: the comparison means something
+    _, text = columns["/description", "TextDocument:text"]
+    assert all(line in text[-1][0] for line in SUMMARY_LINES)
+
+
+def test_fly_headless_prints_the_summary_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    """`mjheli fly --headless` prints the summary without a recording line and leaves no file."""
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["fly", "--headless", "--duration", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert all(line in out for line in SUMMARY_LINES) and "recording:" not in out
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fly_headless_with_save_is_refused(tmp_path, monkeypatch, capsys):
+    """`--headless --save x` exits non-zero, says why on stderr and flies nothing."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["fly", "--headless", "--save", "x.rrd", "--duration", "0.2"])
+    assert exit_info.value.code == 2
+    captured = capsys.readouterr()
+    assert "--headless" in captured.err and "--save" in captured.err and captured.out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fly_custom_offsets(capsys):
+    """`--offset phi=pi/4 --offset u=3` flies from that start and names it in the summary."""
+    assert cli.main(["fly", "--headless", "--offset", "phi=pi/4", "--offset", "u=3", "--duration", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"mjheli fly: phi = {math.pi / 4:g}, u = 3, derived design")
+    assert "(report:" not in out  # no Table 11.5 case to compare with
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--offset", "bogus=1"], "expected NAME=VALUE with NAME one of"),
+        (["--offset", "phi=abc"], "cannot read 'abc' as a number"),
+        (["--offset", "phi"], "expected NAME=VALUE"),
+        (["--duration", "-1"], "duration must be finite and at least one 0.02 s controller sample, got '-1'"),
+        (["--duration", "nan"], "got 'nan'"),
+        (["--duration", "0.01"], "at least one 0.02 s controller sample"),
+        (["--offset", "phi=1", "--offset", "phi=2"], "phi is given more than once"),
+        (["--case", "11"], "invalid choice: 11"),
+        (["--case", "8", "--offset", "u=1"], "not allowed with argument"),
+    ],
+)
+def test_fly_rejects_bad_arguments(arguments, message, capsys):
+    """A bad value ends in argparse's error (exit 2) naming the argument and the problem."""
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["fly", *arguments])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and f"argument {arguments[0]}" in err, err
+
+
+def test_scenarios_json_has_one_object_per_case_and_plant(capsys):
+    """`mjheli scenarios --cases 10 --duration 2 --json` lists case 10 on both plants."""
+    assert cli.main(["scenarios", "--cases", "10", "--duration", "2", "--json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    assert isinstance(records, list) and [r["plant"] for r in records] == ["mujoco", "reference"]
+    for record in records:
+        assert record["case"] == 10 and record["design"] == "derived" and record["report_time_s"] == 10.0
+        assert record["time_to_hover_s"] is None or 0.0 <= record["time_to_hover_s"] <= 2.0
+        assert record["error"] is None
+        assert set(record["peak_saturation"]) == {"u_lat", "u_long", "u_col", "u_ped"}
+        assert 0.0 <= record["max_velocity_difference_m_s"] < 1e-6  # same rotor models, two integrators
+
+
+def test_scenarios_table_reports_the_euler_singularity(capsys):
+    """The reference model cannot start at theta = pi/2 (case 5): the table says so instead of failing."""
+    assert cli.main(["scenarios", "--cases", "5", "--plant", "reference", "--duration", "0.1"]) == 0
+    out = capsys.readouterr().out
+    header, rule, row, *notes = out.splitlines()
+    assert header.startswith("case") and set(rule) <= {"-", " "} and row.split()[0] == "5"
+    assert len(notes) == 1 and notes[0].startswith("case 5 reference derived: reference model cannot fly from theta = pi/2")
+    assert "Euler singularity" in notes[0]
+
+
+def _console_script() -> str:
+    """The installed `mjheli` entry point: beside this interpreter, else on PATH."""
+    beside = Path(sys.executable).with_name("mjheli")
+    found = str(beside) if beside.exists() else shutil.which("mjheli")
+    assert found, "the mjheli console script is not installed (pip install -e .)"
+    return found
+
+
+def test_the_installed_console_script_runs(tmp_path):
+    """`mjheli --help` and `mjheli fly --headless --duration 0.5` run as a separate process."""
+    script = _console_script()
+    helped = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert helped.returncode == 0 and "fly" in helped.stdout and "scenarios" in helped.stdout
+    flew = subprocess.run([script, "fly", "--headless", "--duration", "0.5"], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)  # fmt: skip
+    assert flew.returncode == 0, flew.stderr
+    assert all(line in flew.stdout for line in SUMMARY_LINES)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fly_reports_a_diverging_flight_instead_of_a_traceback(capsys):
+    """An impossible start (w = 1e4 m/s) ends in a one-line message and exit status 1."""
+    assert cli.main(["fly", "--headless", "--offset", "w=1e4", "--duration", "0.2"]) == 1
+    error = capsys.readouterr().err
+    assert error.startswith("mjheli fly: the MuJoCo flight failed:") and "diverged" in error

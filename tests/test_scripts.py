@@ -1,0 +1,80 @@
+"""Smoke tests of scripts/: each script's `run(...)` and `main([...])` with tiny arguments."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+FIGURE_SUFFIXES = ("velocity", "attitude", "cyclic_collective", "pedal")
+
+
+def _load(name: str):
+    """The module scripts/<name>.py, imported by path (scripts/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(f"scripts_{name}", SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bench_run_returns_positive_finite_timings():
+    """bench.run with 50 steps and a 0.5 s flight gives every timing, ratio and the logging share."""
+    bench = _load("bench")
+    result = bench.run(steps=50, flight=0.5)
+    expected = {
+        "bare_mj_step_us", "plant_step_us", "plant_euler_step_us", "reference_step_us", "rotor_step_us",
+        "plant_over_bare", "plant_over_reference", "rotor_share_of_plant_step", "flight_s", "flight_wall_s",
+        "real_time_factor", "closed_loop_flight_wall_s", "closed_loop_real_time_factor", "reference_replay_wall_s",
+        "replay_share_of_flight", "save_recording_wall_s", "log_in_memory_wall_s", "recording_bytes",
+        "logging_share_of_flight", "in_memory_logging_share_of_flight", "logging_case", "logging_samples",
+    }  # fmt: skip
+    assert expected <= set(result)
+    for key, value in result.items():
+        assert math.isfinite(value) and value > 0, key
+    assert result["flight_s"] == 0.5 and result["logging_case"] == bench.CASE
+    assert result["logging_samples"] == 26  # t = 0, 20 ms, ..., 0.5 s
+    assert result["logging_share_of_flight"] == pytest.approx(
+        result["save_recording_wall_s"] / result["closed_loop_flight_wall_s"], rel=1e-12
+    )
+
+
+def test_bench_main_prints_the_logging_overhead(capsys):
+    """bench.main prints each measurement and the logging overhead against the 20 % target."""
+    _load("bench").main(["--steps", "30", "--flight", "0.3", "--case", "10"])
+    out = capsys.readouterr().out
+    for label in ("bare mj_step", "plant step (RK4", "reference step", "rotor_step", "real-time factor",
+                  "closed loop, case 10", "reference replay", "save_recording", "log_flight (in memory)"):  # fmt: skip
+        assert label in out, label
+    assert "logging overhead" in out and "target <= 20%" in out
+
+
+def test_bench_main_rejects_too_few_steps(capsys):
+    """bench.main --steps 2 exits with argparse's error rather than dividing by zero."""
+    with pytest.raises(SystemExit) as exit_info:
+        _load("bench").main(["--steps", "2"])
+    assert exit_info.value.code == 2
+    assert "--steps" in capsys.readouterr().err
+
+
+def _assert_pngs(paths, folder: Path, case: int) -> None:
+    assert sorted(paths) == sorted(folder / f"case{case}_{suffix}.png" for suffix in FIGURE_SUFFIXES)
+    for path in paths:
+        data = path.read_bytes()
+        assert data.startswith(PNG_SIGNATURE) and len(data) > 1000, path
+
+
+def test_figures_run_writes_four_pngs_per_case(tmp_path):
+    """figures.run for case 10 over 1 s writes the four figures as non-empty PNG files."""
+    paths = _load("figures").run(tmp_path / "figures", cases=[10], duration=1.0)
+    _assert_pngs(paths, tmp_path / "figures", 10)
+
+
+def test_figures_main_prints_the_paths(tmp_path, capsys):
+    """figures.main OUT --cases 10 --duration 0.5 --plant reference prints the four paths it wrote."""
+    _load("figures").main([str(tmp_path), "--cases", "10", "--duration", "0.5", "--plant", "reference"])
+    printed = [Path(line) for line in capsys.readouterr().out.splitlines()]
+    _assert_pngs(printed, tmp_path, 10)
