@@ -20,23 +20,26 @@ inputs sit in ``ctrl[0:4]`` (zero-gain actuators), where the callback reads them
 Why RK4 with the rotor at every stage (measured on this 2-core machine; speed from
 scripts/bench.py, agreement as in tests/test_plant.py): largest plant/reference differences
 from 20 random states near hover with random constant inputs over 1 s, and from the
-operating point (state 0, u_col = 0.1026) over 5 s, with the cost of a step:
+operating point (state 0, u_col = 0.1026) over 5 s, with the cost of a step (measured with the
+rotor model at ~16 us a call; it now costs ~6.5 us, which brings the RK4 step to ~56 us):
 
     integrator              1 s, 20 states: velocity / attitude / rates   5 s: velocity   step
     RK4, rotor per stage    1.1e-13 m/s  4.7e-15 rad  5.2e-15 rad/s       2.6e-15 m/s     ~120 us
     Euler, rotor once       1.9e-3       3.4e-4       2.7e-3              1.1e-4          ~40 us
     implicitfast, once      1.9e-3       3.3e-4       2.7e-3              1.1e-4          ~35 us
 
-Integrating the body once a step (flybar advanced alongside) is ~3x faster but first order:
+Integrating the body once a step (flybar advanced alongside) is ~2-3x faster but first order:
 it misses the 1e-6 agreement by three orders of magnitude (and 1e-4 over 5 s). With RK4 the
-two plants agree to rounding. RK4's cost is the rotor model: four `rotor_step` calls of ~20-30 us
-each are 65-80 % of a step; MuJoCo itself (bare mj_step) is ~7 us, this module's frame
-conversions ~3 us a stage.
+two plants agree to rounding. A step is then MuJoCo's four forward passes (bare RK4 mj_step
+~6.3 us, Euler ~1.8 us), the Python callback's entry four times (~0.5 us each) and four
+`rotor_step` calls with their frame conversions (~8.5 us each): the rotor model in Python is
+what keeps the plant near 18x real time instead of 100x.
 
 The control callback is process-global. It is installed only while `step` or `forward`
-runs (compiling a model calls it too, on MuJoCo's own scratch data), dispatches by the MjData it receives (the bindings pass the caller's own object) so
-several plants can live in one process, chains to any callback that was installed before for
-other MjData, and is restored afterwards. An exception raised inside it propagates out of
+runs (compiling a model calls it too, on MuJoCo's own scratch data), dispatches by the
+MjData it receives (the bindings pass the caller's own object) so several plants can live
+in one process, chains to any callback that was installed before for other MjData, and is
+restored afterwards. An exception raised inside it propagates out of
 `mj_step` and so out of `step`. Autoreset is disabled: a diverging run raises
 `DivergenceError` with the time and the offending values, and never restarts silently.
 """
