@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import io
 import json
@@ -15,13 +14,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rerun.chunk import RrdReader
+from rrd import read_columns, series
 
 from mjheli import cli
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.frames import flip_yz
-from mjheli.recording import TIMELINE
 from mjheli.state import POSITION, VELOCITY
 
 FLY_SECONDS = 1.0
@@ -46,27 +44,6 @@ def same_flight():
     return trajectory, replay(make_plant("reference"), trajectory)
 
 
-def _read(path: Path) -> dict[tuple[str, str], tuple[np.ndarray | None, list]]:
-    """{(entity, component): (sim_time in ns, or None when static; values by time)} of a .rrd file."""
-    parts = collections.defaultdict(list)
-    for chunk in RrdReader(path).store().stream():
-        batch = chunk.to_record_batch()
-        times = batch.column(TIMELINE).cast("int64").to_numpy() if TIMELINE in batch.column_names else None
-        for name in batch.column_names:
-            if name != TIMELINE and not name.startswith("rerun.controls"):
-                parts[chunk.entity_path, name].append((times, batch.column(name).to_pylist()))
-    columns = {}
-    for key, chunks in parts.items():
-        values = [value for _, rows in chunks for value in rows]
-        if chunks[0][0] is None:
-            columns[key] = (None, values)
-        else:
-            times = np.concatenate([t for t, _ in chunks])
-            order = np.argsort(times, kind="stable")
-            columns[key] = (times[order], [values[i] for i in order])
-    return columns
-
-
 def test_fly_prints_the_summary_and_the_recording_path(flown):
     """`mjheli fly` returns 0 and prints time to hover, model difference, saturation and the path."""
     code, out, path = flown
@@ -83,7 +60,7 @@ def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
     """The .rrd holds both models' velocity and the applied inputs bit for bit, the pose to float32."""
     _, _, path = flown
     trajectory, reference_states = same_flight
-    columns = _read(path)
+    columns = read_columns(path)
     entities = {entity for entity, _ in columns}
     for entity in ("world/heli", "world/reference", "signals/velocity/mujoco", "signals/velocity/reference",
                    "signals/inputs/applied", "description"):  # fmt: skip
@@ -95,9 +72,9 @@ def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
         ("signals/velocity/reference", reference_states[:, VELOCITY]),
         ("signals/inputs/applied", trajectory.applied),
     ]:
-        times, values = columns[f"/{entity}", "Scalars:scalars"]
+        times, values = series(columns, entity)
         np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
-        np.testing.assert_array_equal(np.array(values), expected, err_msg=entity)  # float64 scalars: exact
+        np.testing.assert_array_equal(values, expected, err_msg=entity)  # float64 scalars: exact
     times, translation = columns["/world/heli", "Transform3D:translation"]
     np.testing.assert_array_equal(times, nanoseconds)
     expected = np.array([flip_yz(*row) for row in trajectory.state[:, POSITION]])

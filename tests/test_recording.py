@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import collections
 import time
 
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
+from rrd import read_columns, series
 
 from mjheli import ReferenceModel, trim
-from mjheli.state import INPUT_LIMITS
 from mjheli.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
-from mjheli.recording import TIMELINE, blueprint, log_flight, new_stream, save_recording
-from mjheli.state import EULER, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
+from mjheli.recording import blueprint, log_flight, new_stream, save_recording
+from mjheli.state import EULER, INPUT_LIMITS, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
 from mjheli.trajectory import MEASUREMENT_NAMES, Trajectory
 
 SAMPLE = 0.02  # s, the controller's period
@@ -60,33 +59,7 @@ def recording(flight, tmp_path_factory):
     trajectory, reference_states = flight
     path = tmp_path_factory.mktemp("rrd") / "flight.rrd"
     assert save_recording(trajectory, reference_states, path, description="test *flight*") == path
-    return path, _read(path)
-
-
-def _read(path) -> dict[tuple[str, str], tuple[np.ndarray | None, list]]:
-    """{(entity, component): (sim_time in ns or None when static, values per row)} of a .rrd file."""
-    rows = collections.defaultdict(list)
-    for chunk in RrdReader(path).store().stream():
-        batch = chunk.to_record_batch()
-        times = batch.column(TIMELINE).cast("int64").to_numpy() if TIMELINE in batch.column_names else None
-        for name in batch.column_names:
-            if name != TIMELINE and not name.startswith("rerun.controls"):
-                rows[(chunk.entity_path, name)].append((times, batch.column(name).to_pylist()))
-    columns = {}
-    for key, parts in rows.items():
-        if parts[0][0] is None:
-            columns[key] = (None, [value for _, values in parts for value in values])
-        else:
-            times = np.concatenate([t for t, _ in parts])
-            values = [value for _, vs in parts for value in vs]
-            order = np.argsort(times, kind="stable")
-            columns[key] = (times[order], [values[i] for i in order])
-    return columns
-
-
-def _series(columns, entity: str) -> tuple[np.ndarray, np.ndarray]:
-    times, values = columns[(f"/{entity}", "Scalars:scalars")]
-    return times, np.array(values)
+    return path, read_columns(path)
 
 
 def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording):
@@ -103,11 +76,11 @@ def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording
         ("signals/estimate", trajectory.estimate),
         ("signals/measurement", trajectory.measurement),
     ]:
-        times, values = _series(columns, entity)
+        times, values = series(columns, entity)
         np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
         np.testing.assert_array_equal(values, expected, err_msg=entity)  # Scalars are float64: exact
     assert np.abs(trajectory.commanded - trajectory.applied).max() > 0.1  # the test saturates
-    times, limits = _series(columns, "signals/inputs/upper")
+    times, limits = series(columns, "signals/inputs/upper")
     np.testing.assert_array_equal(times, nanoseconds[[0, -1]])
     np.testing.assert_array_equal(limits, [INPUT_LIMITS[:, 1]] * 2)
 
@@ -133,7 +106,7 @@ def test_the_pose_is_in_mujocos_z_up_world(flight, recording):
         np.testing.assert_allclose(np.array(quaternion)[:, 0], np.array(wxyz)[:, [1, 2, 3, 0]], atol=1e-6)
     for entity in ("world/heli/main_rotor", "world/heli/thrust", "world/heli/tail_rotor", "world/path/mujoco"):
         assert any(key[0] == f"/{entity}" for key in columns), entity
-    _, thrust = _series(columns, "signals/thrust/mujoco")
+    _, thrust = series(columns, "signals/thrust/mujoco")
     assert thrust[0, 0] == pytest.approx(435.39, rel=1e-3)  # near hover: about m g
 
 
