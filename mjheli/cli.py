@@ -10,10 +10,15 @@ import operator
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from .controller import SAMPLE_TIME
-from .state import STATE_NAMES
+from .controller import SAMPLE_TIME, HoverController
+from .flight import (
+    SCENARIOS, ReplayDivergedError, fly, format_table, initial_state, largest_velocity_difference, make_plant, replay,
+    run_scenarios, saturation_share, time_to_hover,
+)  # fmt: skip
+from .frames import EulerSingularityError
+from .recording import record
+from .rotor import RotorConvergenceError
+from .state import STATE_NAMES, NonFiniteError
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
@@ -90,8 +95,6 @@ def _duration(text: str) -> float:
 
 
 def _cases(text: str) -> list[int]:
-    from .flight import SCENARIOS
-
     try:
         cases = [int(part) for part in text.split(",")]
     except ValueError:
@@ -137,12 +140,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    from .controller import HoverController
-    from .flight import SCENARIOS, ReplayDivergedError, fly, initial_state, make_plant, replay, saturation_share, time_to_hover
-    from .frames import EulerSingularityError
-    from .rotor import RotorConvergenceError
-    from .state import NonFiniteError
-
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
         parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
     if args.offset:
@@ -169,15 +166,13 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                  + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))  # fmt: skip
     if reference_states is not None:
-        difference = np.abs(trajectory.state[:, 3:6] - reference_states[:, 3:6]).max()
+        difference = largest_velocity_difference(trajectory.state, reference_states)
         lines.append(f"  largest MuJoCo/reference difference in body velocity: {difference:.3g} m/s")
     else:
         lines.append(f"  reference model not run alongside: {reference_note}")
     saturated = saturation_share(trajectory)
     lines.append("  samples saturated: " + ", ".join(f"{name} {share:.0%}" for name, share in saturated.items()))
     if not args.headless:
-        from .recording import record
-
         path = args.save or Path(DEFAULT_RECORDING)
         record(trajectory, reference_states, path=path, spawn=args.spawn, connect=args.connect,
                description="\n".join(lines))  # fmt: skip
@@ -187,8 +182,6 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
 
 
 def _scenarios(args: argparse.Namespace) -> int:
-    from .flight import format_table, run_scenarios
-
     plants = ("mujoco", "reference") if args.plant == "both" else (args.plant,)
     designs = ("derived", "paper") if args.design == "both" else (args.design,)
     records = run_scenarios(

@@ -15,6 +15,7 @@ import numpy as np
 from .controller import SAMPLE_TIME, HoverController
 from .frames import EulerSingularityError
 from .params import R50, Params
+from .plant import MujocoPlant
 from .reference import ReferenceModel
 from .rotor import RotorConvergenceError
 from .state import EULER, INPUT_NAMES, RATES, STATE_NAMES, VELOCITY, NonFiniteError
@@ -90,8 +91,6 @@ def make_plant(name: str, params: Params = R50, timestep: float = 0.001):
     if name == "reference":
         return ReferenceModel(params, timestep)
     if name == "mujoco":
-        from .plant import MujocoPlant  # MuJoCo loads only when asked for
-
         return MujocoPlant(params, timestep)
     raise ValueError(f"plant must be 'mujoco' or 'reference', got {name!r}")
 
@@ -175,6 +174,11 @@ def replay(plant, trajectory: Trajectory, max_deviation: float = 1.0) -> np.ndar
     return np.array(states)
 
 
+def largest_velocity_difference(states: np.ndarray, other: np.ndarray) -> float:
+    """max |body velocity difference| [m/s] between two (N, 16) state histories."""
+    return float(np.abs(states[:, VELOCITY] - other[:, VELOCITY]).max())
+
+
 def in_hover(states: np.ndarray) -> np.ndarray:
     """Per row: every |Euler angle| < 0.1 rad and every |body velocity| < 0.5 m/s (Table 11.5)."""
     angles = _angle_difference(states[:, EULER], 0.0)
@@ -242,9 +246,9 @@ def run_scenarios(
                 if progress is not None:
                     progress(len(records), total, f"case {case} {name} {design}")
             if (case, design, "mujoco") in flown and (case, design, "reference") in flown:
-                difference = flown[case, design, "mujoco"].state[:, VELOCITY] - flown[case, design, "reference"].state[:, VELOCITY]
+                difference = largest_velocity_difference(flown[case, design, "mujoco"].state, flown[case, design, "reference"].state)
                 for record in records[-len(plants) :]:
-                    record["max_velocity_difference_m_s"] = float(np.abs(difference).max())
+                    record["max_velocity_difference_m_s"] = difference
     return records
 
 

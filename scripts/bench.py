@@ -27,6 +27,7 @@ import mujoco
 
 from mjheli import ReferenceModel, trim
 from mjheli.controller import HoverController
+from mjheli.cli import DEFAULT_CASE
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.helicopter import rotor_step
 from mjheli.params import R50
@@ -35,19 +36,8 @@ from mjheli.recording import log_flight, new_stream, save_recording
 from mjheli.state import CONTROL_ROTOR, RATES, VELOCITY
 
 REPEATS = 3
-CASE = 8  # phi = theta = psi = pi/4, the `mjheli fly` default: every axis moves
+CASE = DEFAULT_CASE  # the `mjheli fly` default: every axis moves
 LOGGING_TARGET = 0.20  # logging may add at most 20 % to a run's time (the issue)
-
-
-def _best_us(action, count: int) -> float:
-    """Microseconds per call of `action()`, best of REPEATS runs of `count` calls."""
-    best = float("inf")
-    for _ in range(REPEATS):
-        start = time.perf_counter()
-        for _ in range(count):
-            action()
-        best = min(best, (time.perf_counter() - start) / count)
-    return best * 1e6
 
 
 def _best_s(action) -> float:
@@ -58,6 +48,16 @@ def _best_s(action) -> float:
         action(i)
         best = min(best, time.perf_counter() - start)
     return best
+
+
+def _best_us(action, count: int) -> float:
+    """Microseconds per call of `action()`, best of REPEATS runs of `count` calls."""
+
+    def calls(_: int) -> None:
+        for _ in range(count):
+            action()
+
+    return _best_s(calls) / count * 1e6
 
 
 def _log_in_memory(trajectory, reference_states) -> None:
