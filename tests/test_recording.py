@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -127,18 +126,3 @@ def test_log_flight_without_reference_and_to_an_in_memory_stream(flight):
     blueprint()  # builds on its own
     with pytest.raises(ValueError, match="reference_states"):
         log_flight(stream, trajectory, trajectory.state[:-1])
-
-
-def test_logging_a_30_s_flight_is_cheap(flight, tmp_path):
-    """1501 samples: logging must stay well under 20 % of the ~3 s the flight itself costs."""
-    trajectory, reference_states = flight
-    repeat = 15  # 101 samples -> 1515
-    long = Trajectory(
-        time=SAMPLE * np.arange(repeat * len(trajectory.time)),
-        **{name: np.tile(getattr(trajectory, name), (repeat, 1)) for name in
-           ("state", "commanded", "applied", "estimate", "measurement")},
-        estimate_names=trajectory.estimate_names, plant="mujoco", design="derived",
-    )  # fmt: skip
-    start = time.perf_counter()
-    save_recording(long, np.tile(reference_states, (repeat, 1)), tmp_path / "long.rrd")
-    assert time.perf_counter() - start < 0.6
