@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
 import json
 import math
 import operator
@@ -11,17 +12,18 @@ import sys
 from pathlib import Path
 
 from .controller import SAMPLE_TIME, HoverController
-from .flight import (
-    SCENARIOS, ReplayDivergedError, fly, format_table, initial_state, largest_velocity_difference, make_plant, replay,
-    run_scenarios, saturation_share, time_to_hover,
-)  # fmt: skip
-from .frames import EulerSingularityError
+from .design import DESIGNS
+from .errors import MjheliError, ReplayDivergedError
+from .flight import fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
+from .plants import PLANTS, make_plant
 from .recording import record
-from .rotor import RotorConvergenceError
-from .state import STATE_NAMES, NonFiniteError
+from .scenario_table import format_table, run_scenarios
+from .scenarios import SCENARIOS
+from .state import STATE_NAMES
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
+FLIGHT_PLANT = "mujoco"  # `mjheli fly` flies here and replays the inputs on the other plants
 
 
 class ProgressBar:
@@ -117,22 +119,22 @@ def _parser() -> argparse.ArgumentParser:
     )
     start = fly.add_mutually_exclusive_group()
     start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
-                       help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")  # fmt: skip
+                       help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")
     start.add_argument("--offset", type=_offset, action=_Offsets, metavar="NAME=VALUE",
-                       help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")  # fmt: skip
-    fly.add_argument("--design", choices=("derived", "paper"), default="derived", help="controller design")
+                       help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")
+    fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design")
     fly.add_argument("--duration", type=_duration, default=20.0, help="seconds to fly (default 20)")
     viewer = fly.add_argument_group("recording")
     viewer.add_argument("--save", type=Path, default=None, metavar="PATH",
-                        help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING})")  # fmt: skip
+                        help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING})")
     viewer.add_argument("--spawn", action="store_true", help="also open the rerun viewer")
     viewer.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
-                        help="also stream to a running viewer (default address if URL is left out)")  # fmt: skip
+                        help="also stream to a running viewer (default address if URL is left out)")
     viewer.add_argument("--headless", action="store_true", help="no recording and no viewer: print the summary only")
 
     scenarios = commands.add_parser("scenarios", help="fly the ten cases of Table 11.5 and print a table")
-    scenarios.add_argument("--plant", choices=("mujoco", "reference", "both"), default="both")
-    scenarios.add_argument("--design", choices=("derived", "paper", "both"), default="derived")
+    scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both")
+    scenarios.add_argument("--design", choices=(*DESIGNS, "both"), default="derived")
     scenarios.add_argument("--duration", type=_duration, default=30.0, help="seconds per case (default 30)")
     scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
     scenarios.add_argument("--json", action="store_true", help="print one JSON object per case and plant")
@@ -151,44 +153,45 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     controller = HoverController(design=args.design)
     case = scenario.case if scenario is not None else None
     try:
-        trajectory = fly(make_plant("mujoco"), controller, start, duration=args.duration, scenario=case)
-    except (NonFiniteError, RotorConvergenceError, EulerSingularityError) as error:
-        print(f"mjheli fly: the MuJoCo flight failed: {error}", file=sys.stderr)
+        trajectory = fly(make_plant(FLIGHT_PLANT), controller, start, duration=args.duration, scenario=case)
+    except MjheliError as error:
+        print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
         return 1
-    try:
-        reference_states = replay(make_plant("reference"), trajectory)
-        reference_note = None
-    except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
-        reference_states, reference_note = None, str(error)
+    replays, replay_notes = {}, []
+    for name in PLANTS:
+        if name != FLIGHT_PLANT:
+            try:
+                replays[name] = replay(make_plant(name), trajectory)
+            except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
+                replay_notes.append(f"{name} model not run alongside: {error}")
 
     hover = time_to_hover(trajectory)
     lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant"]
     lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
-                 + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))  # fmt: skip
-    if reference_states is not None:
-        difference = largest_velocity_difference(trajectory.state, reference_states)
-        lines.append(f"  largest MuJoCo/reference difference in body velocity: {difference:.3g} m/s")
-    else:
-        lines.append(f"  reference model not run alongside: {reference_note}")
+                 + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
+    for name, states in replays.items():
+        difference = largest_velocity_difference(trajectory.state, states)
+        lines.append(f"  largest {FLIGHT_PLANT}/{name} difference in body velocity: {difference:.3g} m/s")
+    lines.extend(f"  {note}" for note in replay_notes)
     saturated = saturation_share(trajectory)
     lines.append("  samples saturated: " + ", ".join(f"{name} {share:.0%}" for name, share in saturated.items()))
     if not args.headless:
         path = args.save or Path(DEFAULT_RECORDING)
-        record(trajectory, reference_states, path=path, spawn=args.spawn, connect=args.connect,
-               description="\n".join(lines))  # fmt: skip
+        record(trajectory, replays, path=path, spawn=args.spawn, connect=args.connect,
+               description="\n".join(lines))
         lines.append(f"  recording: {path.resolve()}  (open with: rerun {path})")
     print("\n".join(lines))
     return 0
 
 
 def _scenarios(args: argparse.Namespace) -> int:
-    plants = ("mujoco", "reference") if args.plant == "both" else (args.plant,)
-    designs = ("derived", "paper") if args.design == "both" else (args.design,)
-    records = run_scenarios(
-        cases=args.cases or range(1, 11), plants=plants, designs=designs,
+    plants = tuple(PLANTS) if args.plant == "both" else (args.plant,)
+    designs = tuple(DESIGNS) if args.design == "both" else (args.design,)
+    results = run_scenarios(
+        cases=args.cases or tuple(SCENARIOS), plants=plants, designs=designs,
         duration=args.duration, progress=ProgressBar(),
-    )  # fmt: skip
-    print(json.dumps(records, indent=2) if args.json else format_table(records))
+    )
+    print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Rotations between the earth frame, the body frame and MuJoCo's frames (MODEL.md section 1).
+"""Rotations between the earth frame, the body frame and MuJoCo's frames (docs/model.md section 1).
 
 Report frames: earth/spatial frame NED (z down), body frame FRD, 3-2-1 Euler angles with
 ``R_bs = Cx(phi) Cy(theta) Cz(psi)`` (4.4)-(4.8). MuJoCo's world is the earth frame turned
@@ -16,10 +16,6 @@ import math
 import numpy as np
 
 
-class EulerSingularityError(ValueError):
-    """The 3-2-1 Euler kinematics are singular: cos(theta) = 0."""
-
-
 def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
     """R_sb(phi, theta, psi): body FRD vector -> earth NED vector (4.8), row-major."""
     cf, sf = math.cos(phi), math.sin(phi)
@@ -29,7 +25,7 @@ def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
         ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
         ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,
         -st, sf * ct, cf * ct,
-    )  # fmt: skip
+    )
 
 
 def rotate(matrix: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:

@@ -32,10 +32,10 @@ def rotor_step(params: Params, body, control_rotor, inputs) -> RotorStep:
     out = evaluate_rotor(
         params, u=u, v=v, w=w, p=p, q=q, beta_CR1s=s, beta_CR1c=c,
         u_lat=u_lat, u_long=u_long, u_col=u_col, u_ped=u_ped,
-    )  # fmt: skip
+    )
     p_dot, q_dot, _ = angular_acceleration(params, p, q, r, *out.torque)
     rates = control_rotor_derivatives(
         params, beta_CR1s=s, beta_CR1c=c, beta_CR1s_dot=s_dot, beta_CR1c_dot=c_dot,
         A_SP=u_lat, B_SP=u_long, p=p, q=q, p_dot=p_dot, q_dot=q_dot,
-    )  # fmt: skip
+    )
     return RotorStep(out, rates)

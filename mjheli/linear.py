@@ -7,10 +7,10 @@ Two continuous models share one shape, `LinearModel`:
   nothing in the dynamics depends on x, y, z, the controller never sees them, and dropping them
   removes three uncontrollable integrators (the hover controller holds velocity, not place).
   The four control-rotor (flybar) states stay: they are the rotor's only memory, since the main
-  rotor's flapping is algebraic in this model (MODEL.md 8); they give the 0.065 s lag that the
+  rotor's flapping is algebraic in this model (docs/model.md 8); they give the 0.065 s lag that the
   report models as a first-order flapping state.
 - `paper_model()`: the report's 11-state model, states `PAPER_STATES`, with every nonzero entry
-  of (8.64)-(8.67) as MODEL.md section 11 lists them, errors included (MODEL.md 12).
+  of (8.64)-(8.67) as docs/model.md section 11 lists them, errors included (section 12).
 
 `flapping_held_jacobian()` maps our physics onto the report's state set for comparison: the
 rigid-body rows with the main-rotor flapping (beta_1s, beta_1c) held as if it were a state,
@@ -31,7 +31,7 @@ from .params import R50, Params
 from .reference import ReferenceModel
 from .rigid_body import rigid_body_derivatives
 from .rotor import rotor_wrench, thrust_inflow
-from .state import CONTROL_ROTOR, INPUT_NAMES, RATES, STATE_NAMES, U_COL, U_PED, V, VELOCITY, Z
+from .state import CONTROL_ROTOR, INPUT_NAMES, RATES, STATE_NAMES, U_COL, U_PED, VELOCITY, V, Z
 from .trajectory import MEASUREMENT_NAMES
 from .trim import trim
 
@@ -44,7 +44,7 @@ PAPER_STATES = ("u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "beta_1s", 
 STATE_STEP = 1e-5  # m/s, rad, rad/s
 INPUT_STEP = {"u_lat": 1e-5, "u_long": 1e-5, "u_col": 1e-5, "u_ped": 1e-3}  # rad, rad, rad, N
 
-# Report's operating point (MODEL.md 11): states 0, collective 0.1026 rad, other inputs 0.
+# Report's operating point (docs/model.md 11): states 0, collective 0.1026 rad, other inputs 0.
 PAPER_OPERATING_INPUTS = np.array([0.0, 0.0, 0.1026, 0.0])
 PAPER_K_DIST = -0.1226  # m/s^2, the report's known disturbance on v' (10.9)-(10.11)
 PAPER_FLAPPING_TAU = 0.078  # s, the report's flapping time constant (8.20)
@@ -96,7 +96,7 @@ def discretise(model: LinearModel, dt: float = 0.02) -> DiscreteModel:
     return DiscreteModel(
         Phi=np.asarray(sampled.A), Gamma=np.asarray(sampled.B[:, :n_inputs]),
         Gamma_d=np.asarray(sampled.B[:, n_inputs:]), H=np.asarray(sampled.C), dt=dt, model=model,
-    )  # fmt: skip
+    )
 
 
 def output_matrix(state_names: tuple[str, ...]) -> np.ndarray:
@@ -160,11 +160,11 @@ def linearise(params: Params = R50, operating_state=None, operating_inputs=None,
         A=A, B=B, B_d=_disturbance_column(DERIVED_STATES), C=output_matrix(DERIVED_STATES),
         state_names=DERIVED_STATES, operating_state=state0, operating_inputs=inputs0,
         K_dist=float(model.derivatives(state0, inputs0)[V]), name="derived",
-    )  # fmt: skip
+    )
 
 
 def paper_model() -> LinearModel:
-    """The report's linear model (8.64)-(8.67), with its published numbers (MODEL.md 11).
+    """The report's linear model (8.64)-(8.67), with its published numbers (docs/model.md 11).
 
     States `PAPER_STATES`, inputs (u_lat, u_long, u_col, u_ped), operating point collective
     0.1026 rad and every state 0; disturbance K_dist = -0.1226 m/s^2 on v'.
@@ -193,7 +193,7 @@ def paper_model() -> LinearModel:
         A=A, B=B, B_d=_disturbance_column(names), C=output_matrix(names), state_names=names,
         operating_state=operating_state, operating_inputs=PAPER_OPERATING_INPUTS.copy(),
         K_dist=PAPER_K_DIST, name="paper",
-    )  # fmt: skip
+    )
 
 
 def flapping_held_jacobian(params: Params = R50, operating_state=None, operating_inputs=None) -> tuple[np.ndarray, np.ndarray]:

@@ -1,8 +1,9 @@
 """The helicopter's parameters: one frozen, validated object read from a TOML file.
 
-`models/r50.toml` holds the Yamaha R-50 of the report (MODEL.md section 2). Each entry
+`models/r50.toml` holds the Yamaha R-50 of the report (docs/model.md section 2). Each entry
 is ``name = [value, "unit"]`` inside a section; the loader checks the unit against
-`UNITS`, so a file written in other units is rejected instead of silently misread.
+`UNITS`, so a file written in other units is rejected instead of silently misread. Every
+number the physics, the controller and the MJCF use comes from here or is derived here.
 """
 
 from __future__ import annotations
@@ -13,6 +14,10 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
+
+import numpy as np
+
+from .errors import ParameterError
 
 # Every field of `Params` with the unit its file entry must state.
 UNITS: dict[str, str] = {
@@ -34,6 +39,7 @@ UNITS: dict[str, str] = {
     "c": "m",
     "I_b": "kg m^2",
     "K_MR": "1",
+    "flap_rate_gain": "1",
     "A_Q": "N m / N^1.5",
     "B_Q": "N m",
     "R_CR": "m",
@@ -41,18 +47,25 @@ UNITS: dict[str, str] = {
     "K_CR": "1",
     "rho": "kg/m^3",
     "g": "m/s^2",
+    "u_lat_min": "rad",
+    "u_lat_max": "rad",
+    "u_long_min": "rad",
+    "u_long_max": "rad",
+    "u_col_min": "rad",
+    "u_col_max": "rad",
+    "u_ped_min": "N",
+    "u_ped_max": "N",
 }
 
 _POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "R", "R_t", "R_CR", "R_CR_P", "c", "I_b", "Omega", "rho")
-
-
-class ParameterError(ValueError):
-    """A parameter set or file that cannot describe a helicopter; the message names the field."""
+# Actuator ranges (Table 9.1): (lower, upper) field names per input, in the order of
+# mjheli.state.INPUT_NAMES.
+LIMIT_FIELDS = (("u_lat_min", "u_lat_max"), ("u_long_min", "u_long_max"), ("u_col_min", "u_col_max"), ("u_ped_min", "u_ped_max"))
 
 
 @dataclasses.dataclass(frozen=True)
 class Params:
-    """Helicopter parameters in SI units (MODEL.md section 2); derived values are properties."""
+    """Helicopter parameters in SI units (docs/model.md section 2); derived values are properties."""
 
     R: float  # m, main-rotor radius
     R_t: float  # m, tail-rotor radius
@@ -72,6 +85,7 @@ class Params:
     c: float  # m, blade chord
     I_b: float  # kg m^2, blade flap inertia
     K_MR: float  # swash-plate linkage gain
+    flap_rate_gain: float  # on-axis body-rate term of the flapping, in units of 1/Omega (mrflap.m)
     A_Q: float  # N m / N^1.5, drag coefficient
     B_Q: float  # N m, drag offset
     R_CR: float  # m, control-rotor tip radius
@@ -79,6 +93,14 @@ class Params:
     K_CR: float  # control-rotor linkage gain
     rho: float  # kg/m^3
     g: float  # m/s^2
+    u_lat_min: float  # rad, actuator ranges of Table 9.1
+    u_lat_max: float  # rad
+    u_long_min: float  # rad
+    u_long_max: float  # rad
+    u_col_min: float  # rad
+    u_col_max: float  # rad
+    u_ped_min: float  # N
+    u_ped_max: float  # N
 
     def __post_init__(self) -> None:
         for name in UNITS:
@@ -105,6 +127,11 @@ class Params:
             )
         if self.l_t <= 0.0:
             raise ParameterError(f"field 'l_t' must be positive (tail rotor behind the COG), got {self.l_t!r}")
+        for lower, upper in LIMIT_FIELDS:
+            if not getattr(self, lower) < getattr(self, upper):
+                raise ParameterError(
+                    f"field '{lower}' = {getattr(self, lower)} must be below '{upper}' = {getattr(self, upper)}"
+                )
 
     # Derived values are cached: the rotor model reads them several times every stage.
     @functools.cached_property
@@ -124,13 +151,20 @@ class Params:
 
     @functools.cached_property
     def gamma_e(self) -> float:
-        """Control-rotor Lock number: only the paddles lift, gamma (1 - (R_CR_P/R_CR)^4) (MODEL.md 10)."""
+        """Control-rotor Lock number: only the paddles lift, gamma (1 - (R_CR_P/R_CR)^4) (docs/model.md 10)."""
         return -self.gamma * self.xi
 
     @functools.cached_property
     def thrust_constant(self) -> float:
         """Blade-element thrust per unit of (w_b - v_i), rho Omega R^2 a B c / 4 [N s/m] (6.1)."""
         return self.rho * self.Omega * self.R**2 * self.a * self.B * self.c / 4.0
+
+    @functools.cached_property
+    def input_limits(self) -> np.ndarray:
+        """(4, 2) lower and upper bound of u_lat, u_long, u_col, u_ped (Table 9.1); read-only."""
+        limits = np.array([[getattr(self, lower), getattr(self, upper)] for lower, upper in LIMIT_FIELDS])
+        limits.flags.writeable = False
+        return limits
 
     def replace(self, **changes: float) -> Params:
         """A copy with some fields changed, validated like any other parameter set."""

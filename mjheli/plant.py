@@ -4,7 +4,7 @@ MuJoCo integrates the rigid body (quaternion free joint, gravity); `mjheli.helic
 supplies the rotor forces and moments and the control-rotor derivatives, exactly as for the
 reference model, so the two plants differ only in how the rigid body is integrated.
 
-Frames (MODEL.md section 1, `mjheli.frames`): MuJoCo's world is the NED earth frame turned
+Frames (docs/model.md section 1, `mjheli.frames`): MuJoCo's world is the NED earth frame turned
 180 deg about x and its body frame is FLU; the free joint's linear qvel is the world-frame
 velocity, its angular qvel the body-frame rate. The state is converted at this boundary only.
 
@@ -14,34 +14,21 @@ stage's state and writes (i) the wrench, rotated into the world frame, to
 ``xfrc_applied[r50]`` (world force and torque at the COM) and (ii) the four control-rotor
 derivatives to ``ctrl[4:8]``. The control-rotor states are the activations of four
 integrator actuators (act' = ctrl, no force, models/r50.xml), so the same RK4 advances them
-together with the body: rotor evaluated at every stage, as in `ReferenceModel`. The pilot
-inputs sit in ``ctrl[0:4]`` (zero-gain actuators), where the callback reads them.
+together with the body: the rotor is evaluated at every stage, as in `ReferenceModel`. The
+pilot inputs sit in ``ctrl[0:4]`` (zero-gain actuators), where the callback reads them.
 
-Why RK4 with the rotor at every stage (measured on this 2-core machine; speed from
-scripts/bench.py, agreement as in tests/test_plant.py): largest plant/reference differences
-from 20 random states near hover with random constant inputs over 1 s, and from the
-operating point (state 0, u_col = 0.1026) over 5 s, with the cost of a step (measured with the
-rotor model at ~16 us a call; it now costs ~6.5 us, which brings the RK4 step to ~56 us):
-
-    integrator              1 s, 20 states: velocity / attitude / rates   5 s: velocity   step
-    RK4, rotor per stage    1.1e-13 m/s  4.7e-15 rad  5.2e-15 rad/s       2.6e-15 m/s     ~120 us
-    Euler, rotor once       1.9e-3       3.4e-4       2.7e-3              1.1e-4          ~40 us
-    implicitfast, once      1.9e-3       3.3e-4       2.7e-3              1.1e-4          ~35 us
-
-Integrating the body once a step (flybar advanced alongside) is ~2-3x faster but first order:
-it misses the 1e-6 agreement by three orders of magnitude (and 1e-4 over 5 s). With RK4 the
-two plants agree to rounding. A step is then MuJoCo's four forward passes (bare RK4 mj_step
-~6.3 us, Euler ~1.8 us), the Python callback's entry four times (~0.5 us each) and four
-`rotor_step` calls with their frame conversions (~8.5 us each): the rotor model in Python is
-what keeps the plant near 18x real time instead of 100x.
+Why RK4 with the rotor at every stage: an integrator that evaluates the rotor once a step
+(Euler, implicitfast) is first order in the rotor forces, and the two plants then agree only
+to about 1e-3 m/s over a second instead of to rounding (docs/model.md section 13; the
+README's benchmark gives the cost).
 
 The control callback is process-global. It is installed only while `step` or `forward`
 runs (compiling a model calls it too, on MuJoCo's own scratch data), dispatches by the
 MjData it receives (the bindings pass the caller's own object) so several plants can live
 in one process, chains to any callback that was installed before for other MjData, and is
-restored afterwards. An exception raised inside it propagates out of
-`mj_step` and so out of `step`. Autoreset is disabled: a diverging run raises
-`DivergenceError` with the time and the offending values, and never restarts silently.
+restored afterwards. An exception raised inside it propagates out of `mj_step` and so out of
+`step`. Autoreset is disabled: a diverging run raises `DivergenceError` with the time and the
+offending values, and never restarts silently.
 """
 
 from __future__ import annotations
@@ -51,11 +38,11 @@ import math
 import mujoco
 import numpy as np
 
+from .errors import DivergenceError, RotorConvergenceError
 from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 from .helicopter import rotor_step
-from .rotor import RotorConvergenceError
 from .params import MODEL_DIR, R50, Params
-from .state import NonFiniteError, checked_inputs, checked_state, checked_timestep
+from .state import INPUT_NAMES, checked_inputs, checked_state, checked_timestep
 
 SCENE = MODEL_DIR / "scene.xml"
 BODY = "r50"
@@ -63,12 +50,9 @@ PILOT_INPUTS = slice(0, 4)  # ctrl: u_lat, u_long, u_col, u_ped
 CONTROL_ROTOR_RATES = slice(4, 8)  # ctrl: d/dt of act = the four control-rotor states
 
 
-class DivergenceError(NonFiniteError):
-    """The MuJoCo plant's solution left the finite numbers, or MuJoCo flagged it as diverging."""
-
-
 def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
-    """models/scene.xml with the body's mass and inertia, gravity and the timestep from `params`.
+    """models/scene.xml with the body's mass and inertia, the pilot inputs' ranges, gravity and
+    the timestep from `params`.
 
     Contacts and autoreset are disabled whatever the file says: the plant flies in free air,
     like the reference model, and must stop on divergence.
@@ -77,6 +61,8 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     body = spec.body(BODY)
     body.mass = params.m
     body.inertia = [params.I_xx, params.I_yy, params.I_zz]  # principal; FRD and FLU share the diagonal
+    for name, limits in zip(INPUT_NAMES, params.input_limits):
+        spec.actuator(name).ctrlrange = limits
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -92,6 +78,8 @@ class MujocoPlant:
     arbitrary). With ``rotor=False`` the rotors are removed (no rotor wrench, control rotor at
     rest). `model` and `data` are MuJoCo's, for viewers and tests.
     """
+
+    name = "mujoco"
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
         self.params = params
@@ -145,19 +133,21 @@ class MujocoPlant:
         m, d = self.model, self.data
         with _Installed(self):
             for _ in range(int(n)):
-                try:
-                    mujoco.mj_step(m, d)
-                except RotorConvergenceError as error:  # the rotor met an absurd stage state
-                    self._check(cause=f"rotor model: {error}")
-                    raise
-                self._check()
+                self._run(mujoco.mj_step, m, d)
         return self.state
 
     def forward(self, inputs) -> None:
         """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
         self._pilot[:] = checked_inputs(inputs)
         with _Installed(self):
-            mujoco.mj_forward(self.model, self.data)
+            self._run(mujoco.mj_forward, self.model, self.data)
+
+    def _run(self, function, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """One MuJoCo call, then the divergence check; a rotor that fails to converge is a divergence."""
+        try:
+            function(m, d)
+        except RotorConvergenceError as error:  # the rotor met an absurd stage state
+            self._check(cause=f"rotor model: {error}")
         self._check()
 
     def _apply_rotor(self) -> None:
@@ -171,7 +161,8 @@ class MujocoPlant:
         self._rates[:] = step.control_rotor_rates
 
     def _check(self, cause: str | None = None) -> None:
-        """Raise `DivergenceError` if MuJoCo warned, the state is not finite, or `cause` says why."""
+        """Raise `DivergenceError` if MuJoCo warned, the state is not finite, or `cause` says why
+        (then always)."""
         finite = math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._act.tolist()))
         if finite and not self._warnings.any() and cause is None:
             return

@@ -1,20 +1,22 @@
 """rerun recording of a flight: both models' poses in 3D, their signals, the inputs and a blueprint.
 
 World frame: MuJoCo's z-up world (x, -y, -z of the NED earth frame) with the body frame FLU, so
-the viewer's up is up (MODEL.md section 1). Entities:
+the viewer's up is up (docs/model.md section 1). Every trajectory is labelled by the plant that
+flew it (`mjheli.plants.PLANTS`: "mujoco", "reference"): the closed-loop flight and any open-loop
+replays of its inputs on other plants. Entities, with <plant> that name:
 
     description                              markdown summary of the run (static)
     world                                    RIGHT_HAND_Z_UP (static)
-    world/{heli,reference}                   pose of the MuJoCo plant / the reference model
-    world/{heli,reference}/body, /boom       airframe (static, FLU)
-    world/{heli,reference}/main_rotor        disc of radius R at the hub, tilted with the TPP
-    world/{heli,reference}/thrust            main-rotor force from the hub [THRUST_SCALE m/N]
-    world/{heli,reference}/tail_rotor        tail-rotor force at x_b = -l_t [TAIL_SCALE m/N]
-    world/path/{mujoco,reference}            flown path (static)
-    signals/<group>/{mujoco,reference}       state groups of `GROUPS`, rotor groups of `ROTOR_GROUPS`
-    signals/difference/<group>               mujoco - reference, per state group
+    world/<plant>                            pose of that plant's helicopter
+    world/<plant>/body, /boom                airframe (static, FLU)
+    world/<plant>/main_rotor                 disc of radius R at the hub, tilted with the TPP
+    world/<plant>/thrust                     main-rotor force from the hub (hover thrust draws 1 m)
+    world/<plant>/tail_rotor                 tail-rotor force at x_b = -l_t (pedal limit draws 2 R)
+    world/path/<plant>                       flown path (static)
+    signals/<group>/<plant>                  state groups of `GROUPS`, rotor groups of `ROTOR_GROUPS`
+    signals/difference/<group>/<replay>      flight - replay, per state group
     signals/inputs/{commanded,applied}       u_lat u_long u_col u_ped
-    signals/inputs/{lower,upper}             saturation limits (Table 9.1)
+    signals/inputs/{lower,upper}             saturation limits (the parameter file's Table 9.1)
     signals/estimate, signals/measurement    the controller's estimate and measured outputs
 
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
@@ -34,7 +36,6 @@ from .frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from .params import R50, Params
 from .rotor import evaluate_rotor
 from .state import (
-    INPUT_LIMITS,
     BETA_CR1C,
     BETA_CR1S,
     CONTROL_ROTOR,
@@ -60,13 +61,9 @@ APPLICATION_ID = "mjheli"
 TIMELINE = "sim_time"
 GROUPS = {"position": POSITION, "velocity": VELOCITY, "attitude": EULER, "rates": RATES, "control_rotor": CONTROL_ROTOR}
 ROTOR_GROUPS = {"thrust": ("T",), "flapping": ("beta_1s", "beta_1c"), "tail_rotor": ("T_TR",)}
-THRUST_SCALE = 1.0 / 435.0  # m/N: the hover thrust draws 1 m
-TAIL_SCALE = 0.05  # m/N: the 52 N pedal limit draws 2.6 m
-
-_POSES = {"mujoco": "world/heli", "reference": "world/reference"}
-_BODY_COLOR = {"mujoco": (230, 120, 40, 255), "reference": (120, 170, 255, 90)}  # reference: a ghost
+_FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (120, 170, 255, 90)  # replays: ghosts
 _SERIES_COLORS = ((228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163))
-_WIDTH = {"mujoco": 2.0, "reference": 1.0}
+_FLIGHT_WIDTH, _REPLAY_WIDTH = 2.0, 1.0
 _LIMIT_COLOR = (128, 128, 128)
 
 
@@ -89,9 +86,15 @@ def new_stream(
     return stream
 
 
+def arrow_scales(params: Params) -> tuple[float, float]:
+    """(thrust, tail-rotor) arrow lengths per newton [m/N]: the hover thrust m g draws 1 m and the
+    pedal limit draws the rotor diameter, whatever the helicopter."""
+    return 1.0 / (params.m * params.g), 2.0 * params.R / max(abs(params.u_ped_min), abs(params.u_ped_max))
+
+
 def record(
-    mujoco: Trajectory,
-    reference_states: np.ndarray | None,
+    flight: Trajectory,
+    replays: dict[str, np.ndarray] | None,
     path: str | Path | None = None,
     *,
     spawn: bool = False,
@@ -102,7 +105,7 @@ def record(
     """Log a flight to the sinks of `new_stream` and close them; returns the file written, if any."""
     stream = new_stream(save=path, spawn=spawn, connect=connect)
     try:
-        log_flight(stream, mujoco, reference_states, description=description, params=params)
+        log_flight(stream, flight, replays, description=description, params=params)
     finally:
         stream.flush()
         stream.disconnect()  # closes the sinks: the file gets its footer
@@ -110,70 +113,72 @@ def record(
 
 
 def save_recording(
-    mujoco: Trajectory,
-    reference_states: np.ndarray | None,
+    flight: Trajectory,
+    replays: dict[str, np.ndarray] | None,
     path: str | Path,
     *,
     description: str = "",
     params: Params = R50,
 ) -> Path:
     """Write a flight to the .rrd file `path` and return it."""
-    return record(mujoco, reference_states, path, description=description, params=params)
+    return record(flight, replays, path, description=description, params=params)
 
 
 def log_flight(
     stream: rr.RecordingStream | None,
-    mujoco: Trajectory,
-    reference_states: np.ndarray | None = None,
+    flight: Trajectory,
+    replays: dict[str, np.ndarray] | None = None,
     *,
     description: str = "",
-    limits: np.ndarray = INPUT_LIMITS,
     params: Params = R50,
 ) -> None:
     """Log one flight and the blueprint to `stream` (None: rerun's current recording).
 
-    `reference_states` (N, 16) is the reference model flown with `mujoco.applied`, sampled at
-    `mujoco.time`; None leaves out the reference and the differences. `limits` (4, 2): lower and
-    upper bound of each input (default: the controller's saturation, Table 9.1).
+    `replays` maps a plant name to the (N, 16) states of that plant flown open loop with
+    `flight.applied`, sampled at `flight.time` (`mjheli.flight.replay`); each is drawn beside the
+    flight, labelled by its plant, with its difference from the flight. `params` is the
+    helicopter that flew: airframe, arrows and the input limits come from it.
     """
     rec = {"recording": stream}
-    states = {"mujoco": np.asarray(mujoco.state, dtype=float)}
-    if reference_states is not None:
-        states["reference"] = np.asarray(reference_states, dtype=float)
-        if states["reference"].shape != states["mujoco"].shape:
-            raise ValueError(
-                f"reference_states must have shape {states['mujoco'].shape}, got {states['reference'].shape}"
-            )
-    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(mujoco.time, dtype=float))]
-    applied = np.asarray(mujoco.applied, dtype=float)
+    states = {flight.plant: np.asarray(flight.state, dtype=float)}
+    for name, replayed in (replays or {}).items():
+        if name == flight.plant:
+            raise ValueError(f"replays must be on other plants than the flight's ({flight.plant!r})")
+        states[name] = np.asarray(replayed, dtype=float)
+        if states[name].shape != states[flight.plant].shape:
+            raise ValueError(f"replays[{name!r}] must have shape {states[flight.plant].shape}, got {states[name].shape}")
+    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(flight.time, dtype=float))]
+    applied = np.asarray(flight.applied, dtype=float)
 
     rr.send_blueprint(blueprint(), **rec)
     rr.log(
         "description",
-        rr.TextDocument(_markdown(mujoco, reference_states is not None, description), media_type=rr.MediaType.MARKDOWN),
+        rr.TextDocument(_markdown(flight, list(states)[1:], description, params), media_type=rr.MediaType.MARKDOWN),
         static=True,
         **rec,
     )
     rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, **rec)
 
     for model, state in states.items():
-        _log_pose(rec, times, model, state, applied, params)
+        replayed = model != flight.plant
+        width = _REPLAY_WIDTH if replayed else _FLIGHT_WIDTH
+        _log_pose(rec, times, model, state, applied, params, replayed=replayed)
         for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model)
-    if "reference" in states:
-        difference = states["mujoco"] - states["reference"]
+            _log_series(rec, times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model, width=width)
+    for model in list(states)[1:]:
+        difference = states[flight.plant] - states[model]
         for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/difference/{group}", difference[:, indices], STATE_NAMES[indices])
+            _log_series(rec, times, f"signals/difference/{group}/{model}", difference[:, indices], STATE_NAMES[indices])
 
     for kind in ("commanded", "applied"):
-        _log_series(rec, times, f"signals/inputs/{kind}", getattr(mujoco, kind), INPUT_NAMES, kind)
-    ends = [rr.TimeColumn(TIMELINE, duration=[mujoco.time[0], mujoco.time[-1]])]
-    for bound, values in zip(("lower", "upper"), np.asarray(limits, dtype=float).T):
+        _log_series(rec, times, f"signals/inputs/{kind}", getattr(flight, kind), INPUT_NAMES, kind)
+    ends = [rr.TimeColumn(TIMELINE, duration=[flight.time[0], flight.time[-1]])]
+    for bound, values in zip(("lower", "upper"), params.input_limits.T):
         _log_series(
             rec, ends, f"signals/inputs/{bound}", np.tile(values, (2, 1)), INPUT_NAMES, bound, color=_LIMIT_COLOR
         )
-    _log_series(rec, times, "signals/estimate", mujoco.estimate, tuple(mujoco.estimate_names))
-    _log_series(rec, times, "signals/measurement", mujoco.measurement, MEASUREMENT_NAMES)
+    _log_series(rec, times, "signals/estimate", flight.estimate, tuple(flight.estimate_names))
+    _log_series(rec, times, "signals/measurement", flight.measurement, MEASUREMENT_NAMES)
 
 
 def blueprint() -> rrb.Blueprint:
@@ -207,7 +212,7 @@ def blueprint() -> rrb.Blueprint:
                 rrb.Grid(*map(panel, GROUPS), name="states"),
                 rrb.Grid(*inputs, name="inputs"),
                 rrb.Grid(*map(panel, ROTOR_GROUPS), name="rotor"),
-                rrb.Grid(*(panel(f"difference/{group}") for group in GROUPS), name="mujoco - reference"),
+                rrb.Grid(*(panel(f"difference/{group}") for group in GROUPS), name="differences"),
                 rrb.Grid(panel("estimate"), panel("measurement"), name="controller"),
             ),
             column_shares=[2, 3],
@@ -216,12 +221,13 @@ def blueprint() -> rrb.Blueprint:
     )
 
 
-def _log_series(rec: dict, times: list, entity: str, values, names, label: str | None = None, *, color=None) -> None:
+def _log_series(
+    rec: dict, times: list, entity: str, values, names, label: str | None = None, *, color=None, width: float = 1.5
+) -> None:
     """Columns of `values` (N, len(names)) as named series of one entity, styled once (static)."""
     if not names:
         return
     values = np.asarray(values, dtype=float).reshape(-1, len(names))
-    width = _WIDTH.get(label, 1.5)
     style = rr.SeriesLines(
         names=[name if label is None else f"{name} ({label})" for name in names],
         colors=[color or c for c in _SERIES_COLORS[: len(names)]] if len(names) <= len(_SERIES_COLORS) else None,
@@ -231,10 +237,14 @@ def _log_series(rec: dict, times: list, entity: str, values, names, label: str |
     rr.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values), **rec)
 
 
-def _log_pose(rec: dict, times: list, model: str, state: np.ndarray, applied: np.ndarray, params: Params) -> None:
-    """One model in MuJoCo's world: pose, path, airframe, tilted rotor disc, force arrows, and the
-    rotor signals of `ROTOR_GROUPS` (the rotor evaluated on each sample's state and applied inputs)."""
-    root, color = _POSES[model], _BODY_COLOR[model]
+def _log_pose(
+    rec: dict, times: list, model: str, state: np.ndarray, applied: np.ndarray, params: Params, *, replayed: bool
+) -> None:
+    """One plant's helicopter in MuJoCo's world: pose, path, airframe, tilted rotor disc, force
+    arrows, and the rotor signals of `ROTOR_GROUPS` (the rotor evaluated on each sample's state
+    and applied inputs). A replay is drawn as a ghost."""
+    root, color = f"world/{model}", _REPLAY_COLOR if replayed else _FLIGHT_COLOR
+    thrust_scale, tail_scale = arrow_scales(params)
     position = np.array([flip_yz(*row) for row in state[:, POSITION]])
     wxyz = np.array([quaternion_ned_to_mujoco(*euler_to_quaternion(*row)) for row in state[:, EULER]])
     pose = rr.Transform3D.columns(translation=position, quaternion=wxyz[:, [1, 2, 3, 0]])
@@ -245,14 +255,15 @@ def _log_pose(rec: dict, times: list, model: str, state: np.ndarray, applied: np
         evaluate_rotor(params, u=s[U], v=s[V], w=s[W], p=s[P], q=s[Q], beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
                        u_lat=a[U_LAT], u_long=a[U_LONG], u_col=a[U_COL], u_ped=a[U_PED])
         for s, a in zip(state.tolist(), applied.tolist())
-    ]  # fmt: skip
+    ]
     signals = {
         "thrust": [[o.main_rotor.T] for o in rotor],
         "flapping": [[o.main_rotor.beta_1s, o.main_rotor.beta_1c] for o in rotor],
         "tail_rotor": [[o.T_TR] for o in rotor],
     }
     for group, names in ROTOR_GROUPS.items():
-        _log_series(rec, times, f"signals/{group}/{model}", signals[group], names, model)
+        _log_series(rec, times, f"signals/{group}/{model}", signals[group], names, model,
+                    width=_REPLAY_WIDTH if replayed else _FLIGHT_WIDTH)
 
     # Forces in FLU: the main rotor's is the wrench's force less the tail rotor's, which acts along y_b.
     main_force = np.array([flip_yz(o.force[0], o.force[1] - o.T_TR, o.force[2]) for o in rotor])
@@ -262,8 +273,8 @@ def _log_pose(rec: dict, times: list, model: str, state: np.ndarray, applied: np
     tilt = _tilt_from_z(main_force / np.linalg.norm(main_force, axis=1, keepdims=True))
     for entity, columns in [
         ("main_rotor", rr.Transform3D.columns(translation=hub, quaternion=tilt)),
-        ("thrust", rr.Arrows3D.columns(origins=hub, vectors=main_force * THRUST_SCALE)),
-        ("tail_rotor", rr.Arrows3D.columns(origins=tail_hub, vectors=tail_force * TAIL_SCALE)),
+        ("thrust", rr.Arrows3D.columns(origins=hub, vectors=main_force * thrust_scale)),
+        ("tail_rotor", rr.Arrows3D.columns(origins=tail_hub, vectors=tail_force * tail_scale)),
     ]:
         rr.send_columns(f"{root}/{entity}", indexes=times, columns=columns, **rec)
     _log_airframe(rec, root, color, params, tail_hub[0])
@@ -279,7 +290,7 @@ def _log_airframe(rec: dict, root: str, color, params: Params, tail_hub) -> None
         ("main_rotor", rr.LineStrips3D([disc], colors=[color], radii=[0.015])),
         ("thrust", rr.Arrows3D.from_fields(colors=[color], radii=[0.02])),
         ("tail_rotor", rr.Arrows3D.from_fields(colors=[color], radii=[0.02])),
-    ]:  # fmt: skip
+    ]:
         rr.log(f"{root}/{entity}", archetype, static=True, **rec)
 
 
@@ -291,22 +302,23 @@ def _tilt_from_z(normal: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _markdown(mujoco: Trajectory, with_reference: bool, description: str) -> str:
+def _markdown(flight: Trajectory, replays: list[str], description: str, params: Params) -> str:
     """The run's description: what was flown, the frames and the signal conventions."""
-    scenario = "custom start" if mujoco.scenario is None else f"Table 11.5 case {mujoco.scenario}"
-    reference = (
-        "the reference model flown with the same applied inputs (ghost)" if with_reference else "no reference model"
+    scenario = "custom start" if flight.scenario is None else f"Table 11.5 case {flight.scenario}"
+    shown = (
+        f"replayed open loop with the same applied inputs on: {', '.join(replays)} (ghost)" if replays else "no replay"
     )
+    thrust_scale, tail_scale = arrow_scales(params)
     return "\n".join(
         [
             "# mjheli flight",
             "",
-            f"- plant: **{mujoco.plant}**, controller design: **{mujoco.design}**, {scenario}",
-            f"- {len(mujoco.time)} samples, {mujoco.time[0]:g} to {mujoco.time[-1]:g} s; {reference}",
-            f"- 3D: MuJoCo's z-up world (x, -y, -z of NED), body FLU; arrows {THRUST_SCALE:.3g} m/N (thrust), "
-            + f"{TAIL_SCALE:g} m/N (tail rotor)",
+            f"- plant: **{flight.plant}**, controller design: **{flight.design}**, {scenario}",
+            f"- {len(flight.time)} samples, {flight.time[0]:g} to {flight.time[-1]:g} s; {shown}",
+            f"- 3D: MuJoCo's z-up world (x, -y, -z of NED), body FLU; arrows {thrust_scale:.3g} m/N (thrust), "
+            + f"{tail_scale:.3g} m/N (tail rotor)",
             "- signals: SI units, NED position, body FRD velocity and rates, Euler angles in rad; "
-            + "`difference` = mujoco - reference",
+            + f"`difference/<group>/<replay>` = {flight.plant} - replay",
             *(["", description] if description else []),
         ]
     )

@@ -1,4 +1,4 @@
-"""The hand-written Newton-Euler reference model (MODEL.md section 3) with fixed-step RK4."""
+"""The hand-written Newton-Euler reference model (docs/model.md section 3) with fixed-step RK4."""
 
 from __future__ import annotations
 
@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
+from .errors import DivergenceError, RotorConvergenceError
 from .helicopter import rotor_step
-from .rotor import RotorConvergenceError
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
-from .state import STATE_NAMES, NonFiniteError, checked_inputs, checked_state, checked_timestep
+from .state import STATE_NAMES, checked_inputs, checked_state, checked_timestep
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -22,6 +22,8 @@ class ReferenceModel:
     (no rotor force or torque, control rotor at rest): a bare rigid body under gravity,
     for rigid-body check cases such as NASA's tumbling brick.
     """
+
+    name = "reference"
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
         self.params = params
@@ -57,7 +59,7 @@ class ReferenceModel:
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n RK4 steps with `inputs` held; returns the new state (a copy).
 
-        Raises `NonFiniteError` naming the time and the entries if the solution leaves the
+        Raises `DivergenceError` naming the time and the entries if the solution leaves the
         finite numbers; the model then keeps the last finite state.
         """
         u = checked_inputs(inputs).tolist()
@@ -71,11 +73,11 @@ class ReferenceModel:
                 k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
                 k4 = f([a + h * b for a, b in zip(s, k3)], u)
             except (OverflowError, RotorConvergenceError) as error:  # an absurd stage state
-                raise NonFiniteError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
+                raise DivergenceError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             if not all(map(math.isfinite, s)):
                 bad = ", ".join(f"{STATE_NAMES[i]}={s[i]}" for i in range(16) if not math.isfinite(s[i]))
-                raise NonFiniteError(f"reference model diverged at t = {self._time + h:.4f} s: {bad}")
+                raise DivergenceError(f"reference model diverged at t = {self._time + h:.4f} s: {bad}")
             self._state = np.array(s)
             self._time += h
         return self._state.copy()

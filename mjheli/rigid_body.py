@@ -1,10 +1,11 @@
-"""The rigid-body equations (4.24)-(4.28), MODEL.md section 3: FRD body, NED earth, 3-2-1 Euler."""
+"""The rigid-body equations (4.24)-(4.28), docs/model.md section 3: FRD body, NED earth, 3-2-1 Euler."""
 
 from __future__ import annotations
 
 import math
 
-from .frames import EulerSingularityError, body_to_earth, rotate
+from .errors import EulerSingularityError
+from .frames import body_to_earth, rotate
 from .params import Params
 
 # |cos(theta)| below this is treated as the 3-2-1 singularity (|theta| within ~1e-6 rad of pi/2).
@@ -61,4 +62,4 @@ def rigid_body_derivatives(
         (force[2] + g_z) * inv_m - p * v + q * u,
         *euler_rates(phi, theta, p, q, r),
         *angular_acceleration(params, p, q, r, *torque),
-    )  # fmt: skip
+    )

@@ -1,4 +1,4 @@
-"""The rotor sub-models of the report (MODEL.md sections 4-10), as pure scalar functions.
+"""The rotor sub-models of the report (docs/model.md sections 4-10), as pure scalar functions.
 
 Body frame FRD, SI units, keyword arguments. Both plants call `evaluate_rotor` on their
 own state, so the reference model and the MuJoCo plant differ only in the rigid body.
@@ -9,24 +9,8 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .errors import RotorConvergenceError
 from .params import Params
-
-
-class RotorConvergenceError(RuntimeError):
-    """The thrust / inflow / flapping solution did not converge."""
-
-
-# mrflap.m (6.18)-(6.19): the report's symbolic flapping solution with the R-50 numbers
-# substituted. Its overall factor is k / pi^2; each term below carries its own powers of pi.
-_K = 0.3064032692e-6 / math.pi**2
-_F_A = 3263672.749 * math.pi**2 * _K  # A_MR -> beta_1s, B_MR -> beta_1c (unit gain)
-_F_ON = 700378.9235 * math.pi * _K  # p -> beta_1s (-), q -> beta_1c (+), 0.068309 s
-_F_CROSS = 112540.4396 * math.pi * _K  # q -> beta_1s (-), p -> beta_1c (-), 1/Omega
-_F_DIHEDRAL = 194971.4399 * math.pi * _K  # theta_0 v -> beta_1s (-), theta_0 u -> beta_1c (-)
-_F_LOW = 818.9698850 * _K  # A_MR u^2, B_MR v^2
-_F_HIGH = 2456.909655 * _K  # A_MR v^2, B_MR u^2
-_F_INFLOW = 3275.879540 * _K  # (v_i - w) v, (v_i - w) u
-_F_COUPLE = 1637.939770 * _K  # B_MR u v, A_MR u v
 
 _TOLERANCE = 1e-12  # m/s, on the induced velocity
 _MAX_ITERATIONS = 60
@@ -35,27 +19,46 @@ _MAX_ITERATIONS = 60
 def main_rotor_flapping(
     params: Params, *, p: float, q: float, A_MR: float, B_MR: float,
     u: float, v: float, w: float, v_i: float, theta_0: float,
-) -> tuple[float, float]:  # fmt: skip
+) -> tuple[float, float]:
     """(beta_1s, beta_1c) [rad] of the main rotor's tip-path plane, (6.18)-(6.19), mrflap.m.
 
-    Algebraic (the main rotor settles within a revolution). The coefficients are the
-    report's, evaluated for the R-50; the pitch-rate terms keep the report's sign
-    (MODEL.md section 12, item 7), so `params` is accepted for a uniform interface only.
+    Algebraic (the main rotor settles within a revolution). In advance ratios mu = (u, v) / (Omega R)
+    and inflow ratio lambda = (v_i - w) / (Omega R), docs/model.md section 8:
+
+        beta_1s = A_MR (1 + mu_u^2/2 + 3 mu_v^2/2) + B_MR mu_u mu_v - k p/Omega - q/Omega
+                  - (8/3) theta_0 mu_v + 2 mu_v lambda
+        beta_1c = B_MR (1 + 3 mu_u^2/2 + mu_v^2/2) + A_MR mu_u mu_v + k q/Omega - p/Omega
+                  - (8/3) theta_0 mu_u + 2 mu_u lambda
+
+    with k = `params.flap_rate_gain`. The pitch-rate term keeps the report's sign (section 12,
+    item 7).
     """
+    inv_omega = 1.0 / params.Omega
+    inv_tip_speed = inv_omega / params.R
+    mu_u, mu_v = u * inv_tip_speed, v * inv_tip_speed
+    two_lambda = 2.0 * (v_i - w) * inv_tip_speed
+    dihedral = (8.0 / 3.0) * theta_0
+    rate = params.flap_rate_gain * inv_omega
     beta_1s = (
-        _F_A * A_MR - _F_ON * p - _F_CROSS * q - _F_DIHEDRAL * theta_0 * v
-        + A_MR * (_F_LOW * u * u + _F_HIGH * v * v) + _F_INFLOW * (v_i - w) * v + _F_COUPLE * B_MR * u * v
-    )  # fmt: skip
+        A_MR * (1.0 + 0.5 * mu_u * mu_u + 1.5 * mu_v * mu_v) + B_MR * mu_u * mu_v
+        - rate * p - inv_omega * q + (two_lambda - dihedral) * mu_v
+    )
     beta_1c = (
-        _F_A * B_MR + _F_ON * q - _F_CROSS * p - _F_DIHEDRAL * theta_0 * u
-        + B_MR * (_F_HIGH * u * u + _F_LOW * v * v) + _F_INFLOW * (v_i - w) * u + _F_COUPLE * A_MR * u * v
-    )  # fmt: skip
+        B_MR * (1.0 + 1.5 * mu_u * mu_u + 0.5 * mu_v * mu_v) + A_MR * mu_u * mu_v
+        + rate * q - inv_omega * p + (two_lambda - dihedral) * mu_u
+    )
     return beta_1s, beta_1c
+
+
+def flapping_per_inflow(params: Params, u: float, v: float) -> tuple[float, float]:
+    """d(beta_1s, beta_1c) / d v_i: the flapping is affine in v_i (its 2 mu lambda terms)."""
+    scale = 2.0 / (params.Omega * params.R) ** 2
+    return scale * v, scale * u
 
 
 def _inflow_map(
     params: Params, u: float, v: float, w_r: float, theta_0: float, v_i: float, dw_r: float,
-) -> tuple[float, float, float]:  # fmt: skip
+) -> tuple[float, float, float]:
     """One pass of (6.1)-(6.7) at a guessed v_i: (T, G(v_i), dG/dv_i).
 
     `w_r` is the rotor-normal inflow (6.3) at this v_i and `dw_r` its derivative d w_r / d v_i
@@ -112,7 +115,7 @@ def _solve(params: Params, u: float, v: float, w_r0: float, dw_r: float, theta_0
 
 def thrust_inflow(
     params: Params, *, u: float, v: float, w: float, beta_1s: float, beta_1c: float, theta_0: float,
-) -> tuple[float, float]:  # fmt: skip
+) -> tuple[float, float]:
     """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence."""
     w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
     return _solve(params, u, v, w_r, 0.0, theta_0, lambda: dict(u=u, v=v, w=w, theta_0=theta_0))
@@ -128,21 +131,25 @@ class MainRotor(NamedTuple):
 def solve_main_rotor(
     params: Params, *, u: float, v: float, w: float, p: float, q: float,
     A_MR: float, B_MR: float, theta_0: float,
-) -> MainRotor:  # fmt: skip
+) -> MainRotor:
     """Thrust, inflow and flapping solved together: the flapping needs v_i (6.18)-(6.19),
     the thrust needs the flapping (6.3).
 
-    The flapping is affine in v_i, beta = beta(v_i = 0) + _F_INFLOW v_i (v, u), so the disc's
+    The flapping is affine in v_i, beta = beta(v_i = 0) + v_i d beta / d v_i, so the disc's
     inflow w_r is affine in v_i too and the coupled problem is one scalar equation.
     """
     beta_1s, beta_1c = main_rotor_flapping(
         params, p=p, q=q, A_MR=A_MR, B_MR=B_MR, u=u, v=v, w=w, v_i=0.0, theta_0=theta_0
     )
+    d_beta_1s, d_beta_1c = flapping_per_inflow(params, u, v)
     w_r0 = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3) at v_i = 0
-    dw_r = _F_INFLOW * (u * u - v * v)  # d/dv_i of (beta_1c u - beta_1s v)
-    context = lambda: dict(u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)  # noqa: E731
+    dw_r = d_beta_1c * u - d_beta_1s * v  # d/dv_i of (beta_1c u - beta_1s v)
+
+    def context() -> dict[str, float]:
+        return dict(u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)
+
     thrust, v_i = _solve(params, u, v, w_r0, dw_r, theta_0, context)
-    return MainRotor(thrust, v_i, beta_1s + _F_INFLOW * v * v_i, beta_1c + _F_INFLOW * u * v_i)
+    return MainRotor(thrust, v_i, beta_1s + d_beta_1s * v_i, beta_1c + d_beta_1c * v_i)
 
 
 def main_rotor_drag(params: Params, T: float) -> float:
@@ -156,7 +163,7 @@ def mixer(params: Params, *, A_SP: float, B_SP: float, beta_CR1s: float, beta_CR
 
 
 def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: float, u_ped: float) -> float:
-    """Tail-rotor force T_TR [N] along +y_b (6.9), with the code's pedal sign (MODEL.md 6).
+    """Tail-rotor force T_TR [N] along +y_b (6.9), with the code's pedal sign (docs/model.md 6).
 
     The yaw gyro is ideal: T_TR cancels the main rotor's yaw torque (its force's moment arm
     and its drag), so the net yaw torque is u_ped l_t.
@@ -166,7 +173,7 @@ def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: floa
 
 def rotor_wrench(
     params: Params, *, T: float, u_ped: float, beta_1s: float, beta_1c: float,
-) -> tuple[tuple[float, float, float], tuple[float, float, float]]:  # fmt: skip
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """Rotor force and torque about the COG in FRD (5.12), (5.28), (5.29); no gravity."""
     force, torque, _, _ = _wrench(params, T, u_ped, beta_1s, beta_1c)
     return force, torque
@@ -195,11 +202,11 @@ def _wrench(params: Params, T: float, u_ped: float, beta_1s: float, beta_1c: flo
 def control_rotor_derivatives(
     params: Params, *, beta_CR1s: float, beta_CR1c: float, beta_CR1s_dot: float, beta_CR1c_dot: float,
     A_SP: float, B_SP: float, p: float, q: float, p_dot: float, q_dot: float,
-) -> tuple[float, float, float, float]:  # fmt: skip
-    """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), MODEL.md 10.
+) -> tuple[float, float, float, float]:
+    """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), docs/model.md 10.
 
     The flybar's multiblade flapping under swash-plate feathering A_SP cos Psi + B_SP sin Psi
-    and body rates, derived in MODEL.md section 10 in place of the report's garbled
+    and body rates, derived in docs/model.md section 10 in place of the report's garbled
     (6.12)-(6.17); with g = gamma_e / 8:
         c'' = Omega^2 g (A_SP - s) - 2 Omega s' - g Omega c' - 2 Omega p + g Omega q + q'
         s'' = Omega^2 g (B_SP + c) + 2 Omega c' - g Omega s' - 2 Omega q - g Omega p - p'
@@ -209,11 +216,11 @@ def control_rotor_derivatives(
     c_ddot = (
         g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * beta_CR1s_dot - g_omega * beta_CR1c_dot
         - 2.0 * omega * p + g_omega * q + q_dot
-    )  # fmt: skip
+    )
     s_ddot = (
         g_omega * omega * (B_SP + beta_CR1c) + 2.0 * omega * beta_CR1c_dot - g_omega * beta_CR1s_dot
         - 2.0 * omega * q - g_omega * p - p_dot
-    )  # fmt: skip
+    )
     return beta_CR1s_dot, beta_CR1c_dot, s_ddot, c_ddot
 
 
@@ -230,7 +237,7 @@ class RotorOutput(NamedTuple):
 def evaluate_rotor(
     params: Params, *, u: float, v: float, w: float, p: float, q: float,
     beta_CR1s: float, beta_CR1c: float, u_lat: float, u_long: float, u_col: float, u_ped: float,
-) -> RotorOutput:  # fmt: skip
+) -> RotorOutput:
     """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench."""
     A_MR, B_MR = mixer(params, A_SP=u_lat, B_SP=u_long, beta_CR1s=beta_CR1s, beta_CR1c=beta_CR1c)
     main = solve_main_rotor(params, u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=u_col)

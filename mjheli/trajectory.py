@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "psi")  # what the controller sees (MODEL.md 11)
+MEASUREMENT_NAMES = ("u", "v", "w", "p", "q", "r", "psi")  # what the controller sees (docs/model.md 11)
 
 
 @dataclasses.dataclass(frozen=True)

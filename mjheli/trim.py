@@ -1,4 +1,4 @@
-"""Hover trim: the inputs and attitude that hold the helicopter still (MODEL.md sections 4-10)."""
+"""Hover trim: the inputs and attitude that hold the helicopter still (docs/model.md sections 4-10)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import least_squares
 
+from .errors import TrimError
 from .params import R50, Params
 from .reference import ReferenceModel
-from .state import BETA_CR1C, BETA_CR1S, INPUT_NAMES, PHI, THETA, U, U_COL
+from .state import BETA_CR1C, BETA_CR1S, INPUT_NAMES, PHI, THETA, U_COL, U
 
 # Trimmed quantities: the four inputs, roll, pitch and the flybar's resting flap.
 _UNKNOWNS = ("u_lat", "u_long", "u_col", "u_ped", "phi", "theta", "beta_CR1s", "beta_CR1c")
@@ -47,5 +48,5 @@ def trim(params: Params = R50, *, tolerance: float = 1e-12) -> TrimResult:
     state, inputs = assemble(solution.x)
     worst = float(np.max(np.abs(residual(solution.x))))
     if not worst < tolerance:
-        raise RuntimeError(f"hover trim did not converge: largest derivative {worst:.3g} (inputs {dict(zip(INPUT_NAMES, inputs))})")
+        raise TrimError(f"hover trim did not converge: largest derivative {worst:.3g} (inputs {dict(zip(INPUT_NAMES, inputs))})")
     return TrimResult(inputs=inputs, state=state, residual=worst)

@@ -1,6 +1,6 @@
 <mujoco model="Yamaha R-50">
   <!--
-    The Yamaha R-50 model helicopter of the 2005 Aalborg report (MODEL.md, models/README.md).
+    The Yamaha R-50 model helicopter of the 2005 Aalborg report (docs/model.md, models/README.md).
     One rigid body: the rotors are not modelled as bodies. mjheli.MujocoPlant computes the
     rotor forces and moments in Python every integrator stage (control callback) and applies
     them as xfrc_applied; MuJoCo adds gravity. Body frame x forward, y left, z up (FLU), origin
@@ -74,14 +74,15 @@
   <!--
     Signals held in MuJoCo's data so that the integrator and keyframes see them; none exerts a
     force. ctrl 0-3: the pilot inputs (u_lat, u_long, u_col [rad], u_ped [N]), read by the rotor
-    callback. act 0-3: the control-rotor (flybar) states of MODEL.md section 10, integrated by
+    callback; their ctrlrange is Table 9.1 ([limits] of r50.toml, which the plant applies).
+    act 0-3: the control-rotor (flybar) states of docs/model.md section 10, integrated by
     MuJoCo together with the body from the derivatives the callback writes into ctrl 4-7.
   -->
   <actuator>
-    <general class="r50" name="u_lat" joint="root"/>
-    <general class="r50" name="u_long" joint="root"/>
-    <general class="r50" name="u_col" joint="root"/>
-    <general class="r50" name="u_ped" joint="root"/>
+    <general class="r50" name="u_lat" joint="root" ctrlrange="-0.175 0.175"/>
+    <general class="r50" name="u_long" joint="root" ctrlrange="-0.175 0.175"/>
+    <general class="r50" name="u_col" joint="root" ctrlrange="0 0.175"/>
+    <general class="r50" name="u_ped" joint="root" ctrlrange="-52 52"/>
     <general class="control_rotor" name="beta_CR1s" joint="root"/>
     <general class="control_rotor" name="beta_CR1c" joint="root"/>
     <general class="control_rotor" name="beta_CR1s_dot" joint="root"/>

@@ -26,8 +26,8 @@ from pathlib import Path
 import mujoco
 
 from mjheli import ReferenceModel, trim
-from mjheli.controller import HoverController
 from mjheli.cli import DEFAULT_CASE
+from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.helicopter import rotor_step
 from mjheli.params import R50
@@ -62,7 +62,7 @@ def _best_us(action, count: int) -> float:
 
 def _log_in_memory(trajectory, reference_states) -> None:
     stream = new_stream()  # no sink: rerun buffers in memory
-    log_flight(stream, trajectory, reference_states)
+    log_flight(stream, trajectory, {"reference": reference_states})
     stream.flush()
 
 
@@ -79,7 +79,7 @@ def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
     reference_states = replayed[-1]
     with tempfile.TemporaryDirectory() as folder:
         paths = [Path(folder) / f"bench{i}.rrd" for i in range(REPEATS)]
-        save_wall = _best_s(lambda i: save_recording(trajectory, reference_states, paths[i]))
+        save_wall = _best_s(lambda i: save_recording(trajectory, {"reference": reference_states}, paths[i]))
         rrd_bytes = paths[0].stat().st_size
     memory_wall = _best_s(lambda _: _log_in_memory(trajectory, reference_states))
     return {
@@ -152,9 +152,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=3000, help="calls per timing, at least 3 (default 3000)")
     parser.add_argument("--flight", type=float, default=20.0,
-                        help="flight length for the real-time factor and the logging overhead [s] (default 20)")  # fmt: skip
+                        help="flight length for the real-time factor and the logging overhead [s] (default 20)")
     parser.add_argument("--case", type=int, choices=sorted(SCENARIOS), default=CASE,
-                        help=f"Table 11.5 case of the logged flight (default {CASE})")  # fmt: skip
+                        help=f"Table 11.5 case of the logged flight (default {CASE})")
     args = parser.parse_args(argv)
     if args.steps < 3:
         parser.error(f"--steps must be at least 3, got {args.steps}")

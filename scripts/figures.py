@@ -12,10 +12,11 @@ import argparse
 from pathlib import Path
 
 from mjheli.controller import HoverController
+from mjheli.design import DESIGNS
+from mjheli.errors import MjheliError
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant
 from mjheli.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
 
-DESIGNS = ("derived", "paper")
 PANELS = {  # file suffix -> (title, [(label, column getter)], unit)
     "velocity": ("Body velocities (Figure 11.2)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[VELOCITY]], "m/s"),
     "attitude": ("Euler angles (Figure 11.3)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[EULER]], "rad"),
@@ -42,13 +43,14 @@ def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "m
         for design, controller in controllers.items():
             try:
                 flights[design] = fly(simulator, controller, initial_state(scenario.offsets), duration, scenario=case)
-            except (ArithmeticError, RuntimeError, ValueError) as error:  # a diverged or singular flight
+            except MjheliError as error:  # a diverged or singular flight
                 failures[design] = str(error)
         for suffix, (title, columns, unit) in PANELS.items():
             figure, axes = plt.subplots(len(columns), 1, sharex=True, figsize=(8, 1.8 * len(columns) + 1), squeeze=False)
             for axis, (label, (field, index)) in zip(axes[:, 0], columns):
                 for design, trajectory in flights.items():
-                    axis.plot(trajectory.time, getattr(trajectory, field)[:, index], label=design, linestyle="-" if design == "derived" else "--")
+                    style = "-" if design == "derived" else "--"
+                    axis.plot(trajectory.time, getattr(trajectory, field)[:, index], label=design, linestyle=style)
                 axis.set_ylabel(f"{label} [{unit}]")
                 axis.grid(True, alpha=0.3)
             axes[0, 0].legend(loc="upper right")

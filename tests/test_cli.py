@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rrd import read_columns, series
 
 from mjheli import cli
 from mjheli.controller import HoverController
@@ -22,8 +21,10 @@ from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.frames import flip_yz
 from mjheli.state import POSITION, VELOCITY
 
+from rrd import read_columns, series
+
 FLY_SECONDS = 1.0
-SUMMARY_LINES = ("time to hover:", "largest MuJoCo/reference difference in body velocity:", "samples saturated:")
+SUMMARY_LINES = ("time to hover:", "largest mujoco/reference difference in body velocity:", "samples saturated:")
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +63,8 @@ def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
     trajectory, reference_states = same_flight
     columns = read_columns(path)
     entities = {entity for entity, _ in columns}
-    for entity in ("world/heli", "world/reference", "signals/velocity/mujoco", "signals/velocity/reference",
-                   "signals/inputs/applied", "description"):  # fmt: skip
+    for entity in ("world/mujoco", "world/reference", "signals/velocity/mujoco", "signals/velocity/reference",
+                   "signals/inputs/applied", "description"):
         assert f"/{entity}" in entities, entity
     nanoseconds = np.round(trajectory.time * 1e9).astype(np.int64)
     assert len(nanoseconds) == 51 and nanoseconds[-1] == 1_000_000_000
@@ -75,7 +76,7 @@ def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
         times, values = series(columns, entity)
         np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
         np.testing.assert_array_equal(values, expected, err_msg=entity)  # float64 scalars: exact
-    times, translation = columns["/world/heli", "Transform3D:translation"]
+    times, translation = columns["/world/mujoco", "Transform3D:translation"]
     np.testing.assert_array_equal(times, nanoseconds)
     expected = np.array([flip_yz(*row) for row in trajectory.state[:, POSITION]])
     np.testing.assert_allclose(np.array(translation)[:, 0], expected, rtol=1e-6, atol=1e-6)  # float32
@@ -166,13 +167,14 @@ def _console_script() -> str:
     return found
 
 
+@pytest.mark.slow
 def test_the_installed_console_script_runs(tmp_path):
     """`mjheli --help` and `mjheli fly --headless --duration 0.5` run as a separate process."""
     script = _console_script()
     helped = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert helped.returncode == 0 and "fly" in helped.stdout and "scenarios" in helped.stdout
     flew = subprocess.run([script, "fly", "--headless", "--duration", "0.5"], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)  # fmt: skip
+                          timeout=120, cwd=tmp_path)
     assert flew.returncode == 0, flew.stderr
     assert all(line in flew.stdout for line in SUMMARY_LINES)
     assert list(tmp_path.iterdir()) == []
@@ -182,4 +184,4 @@ def test_fly_reports_a_diverging_flight_instead_of_a_traceback(capsys):
     """An impossible start (w = 1e4 m/s) ends in a one-line message and exit status 1."""
     assert cli.main(["fly", "--headless", "--offset", "w=1e4", "--duration", "0.2"]) == 1
     error = capsys.readouterr().err
-    assert error.startswith("mjheli fly: the MuJoCo flight failed:") and "diverged" in error
+    assert error.startswith("mjheli fly: the mujoco flight failed:") and "diverged" in error

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-import mjheli.controller as controller_module
-from mjheli import ReferenceModel, trim
-from mjheli.controller import HoverController, augmented_system, predictor_gain
-from mjheli.state import INPUT_LIMITS
+import mjheli.design as design_module
+from mjheli import R50, ReferenceModel, trim
+from mjheli.controller import HoverController
+from mjheli.design import DESIGNS, ControllerDesign, augmented_system, make_design, predictor_gain
+from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, saturation_share
 from mjheli.state import STATE_NAMES
 from mjheli.trajectory import MEASUREMENT_NAMES
 
@@ -20,8 +21,8 @@ def controller(request):
 
 def test_gain_matches_the_reports_2000_step_riccati_recursion(controller):
     """riccaticontrol.m: L = (Q2 + G'SG)^-1 G'S Phi, S = Q1 + Phi'S(Phi - G L), 2000 times from S = I."""
-    Phi, Gamma = augmented_system(controller.plant, controller.weights.integrated)
-    w = controller.weights
+    Phi, Gamma = augmented_system(controller.plant, controller.spec.weights.integrated)
+    w = controller.spec.weights
     Q1 = np.diag(np.concatenate([w.Q1s, [w.Q1d], w.Q1i]))
     Q2 = np.diag(w.Q2)
     S = np.eye(len(Q1))
@@ -45,17 +46,44 @@ def test_closed_loop_spectral_radius(controller):
 
 def test_measurement_noise_regularisation_is_negligible(monkeypatch):
     paper = HoverController("paper")
-    monkeypatch.setattr(controller_module, "MEASUREMENT_NOISE_FLOOR", 1e-14)
-    K_smaller = predictor_gain(paper.plant, paper.weights.R_ex, paper.weights.R_ey)
+    monkeypatch.setattr(design_module, "MEASUREMENT_NOISE_FLOOR", 1e-14)
+    K_smaller = predictor_gain(paper.plant, paper.spec.weights.R_ex, paper.spec.weights.R_ey)
     assert np.abs(K_smaller - paper.K).max() <= 1e-6 * np.abs(paper.K).max()
 
 
-def test_saturation_is_table_9_1():
-    assert INPUT_LIMITS.tolist() == [[-0.175, 0.175], [-0.175, 0.175], [0.0, 0.175], [-52.0, 52.0]]
-    clipped = HoverController.saturate([1.0, -1.0, -0.01, 100.0])
+@pytest.mark.parametrize("design", sorted(DESIGNS))
+def test_saturation_is_table_9_1(design):
+    assert R50.input_limits.tolist() == [[-0.175, 0.175], [-0.175, 0.175], [0.0, 0.175], [-52.0, 52.0]]
+    controller = HoverController(design)
+    clipped = controller.saturate([1.0, -1.0, -0.01, 100.0])
     assert clipped.tolist() == [0.175, -0.175, 0.0, 52.0]
     inside = [0.1, -0.1, 0.1, 10.0]
-    assert HoverController.saturate(inside).tolist() == inside
+    assert controller.saturate(inside).tolist() == inside
+
+
+@pytest.mark.slow
+def test_wider_limits_in_the_parameter_file_change_the_saturation():
+    """The saturation is the parameter file's: a wider pedal range lets 60 N through, and a
+    flight from case 6 (psi = pi/2) then clips the pedal less often."""
+    wider = R50.replace(u_ped_min=-80.0, u_ped_max=80.0)
+    controller = HoverController("derived", wider)
+    assert controller.saturate([0.0, 0.0, 0.1, 60.0])[3] == 60.0
+    assert HoverController("derived").saturate([0.0, 0.0, 0.1, 60.0])[3] == 52.0
+    start = initial_state(SCENARIOS[6].offsets)
+    narrow = saturation_share(fly(make_plant("reference"), HoverController("derived"), start, duration=2.0))
+    wide = saturation_share(fly(make_plant("reference", wider), controller, start, duration=2.0))
+    assert narrow["u_ped"] > 0.0 and wide["u_ped"] < narrow["u_ped"]
+
+
+def test_designs_are_frozen_data_and_the_runtime_holds_only_the_estimate():
+    for name in DESIGNS:
+        spec = make_design(name)
+        assert isinstance(spec, ControllerDesign) and spec.name == name
+        with pytest.raises(AttributeError):
+            spec.L = None
+        controller = HoverController(spec)
+        assert controller.spec is spec and controller.design == name
+    assert make_design("derived").anti_windup and not make_design("paper").anti_windup
 
 
 def test_predictor_converges_to_the_reference_state_open_loop():
@@ -72,7 +100,7 @@ def test_predictor_converges_to_the_reference_state_open_loop():
     initial_error = np.abs(derived.estimate - start[names]).max()
     for k in range(100):  # 2 s
         wiggle = 1e-3 * np.array([np.sin(3 * k * 0.02), np.cos(2 * k * 0.02), 0.0, 0.0])
-        derived.predict(model.state[MEASURED] - derived.operating_outputs, wiggle)
+        derived.predict(model.state[MEASURED] - derived.spec.operating_outputs, wiggle)
         model.step(hover.inputs + wiggle, n=20)
     error = np.abs(derived.estimate - model.state[names])
     assert initial_error == pytest.approx(0.01, rel=0.01)
@@ -103,6 +131,6 @@ def test_integrators_hold_while_saturated():
 
 def test_paper_design_matches_the_report_setup():
     paper = HoverController("paper")
-    assert paper.model.K_dist == -0.1226 and not paper.anti_windup
-    assert paper.operating_inputs.tolist() == [0.0, 0.0, 0.1026, 0.0]
-    assert paper.weights.integrated == MEASUREMENT_NAMES
+    assert paper.model.K_dist == -0.1226 and not paper.spec.anti_windup
+    assert paper.model.operating_inputs.tolist() == [0.0, 0.0, 0.1026, 0.0]
+    assert paper.spec.weights.integrated == MEASUREMENT_NAMES

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from mjheli.controller import HoverController
-from mjheli.flight import (
-    SCENARIOS, ReplayDivergedError, fly, format_table, initial_state, make_plant, replay,
-    run_scenarios, time_to_hover,
-)  # fmt: skip
+from mjheli.errors import ReplayDivergedError
+from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay, time_to_hover
+from mjheli.plants import PLANTS, Plant
+from mjheli.scenario_table import ScenarioResult, format_table, run_scenarios
 from mjheli.state import PSI, STATE_NAMES, U
 from mjheli.trajectory import Trajectory
 
@@ -30,8 +30,16 @@ def test_scenarios_are_table_11_5():
 
 
 def test_make_plant_rejects_unknown_names():
-    with pytest.raises(ValueError, match="'mujoco' or 'reference'"):
+    with pytest.raises(ValueError, match="'mujoco', 'reference'"):
         make_plant("simulink")
+
+
+def test_every_registered_plant_satisfies_the_protocol_and_labels_its_flights(derived):
+    assert sorted(PLANTS) == ["mujoco", "reference"]
+    for name in PLANTS:
+        plant = make_plant(name)
+        assert isinstance(plant, Plant) and plant.name == name
+        assert fly(plant, derived, initial_state({}), duration=0.04).plant == name
 
 
 def _synthetic(states):
@@ -40,7 +48,7 @@ def _synthetic(states):
         time=np.arange(n) * 0.02, state=np.array(states), commanded=np.zeros((n, 4)), applied=np.zeros((n, 4)),
         estimate=np.zeros((n, 13)), estimate_names=STATE_NAMES[3:], measurement=np.zeros((n, 7)),
         plant="reference", design="derived",
-    )  # fmt: skip
+    )
 
 
 def test_time_to_hover_is_the_last_entry_into_the_hover_box():
@@ -57,8 +65,9 @@ def test_time_to_hover_is_the_last_entry_into_the_hover_box():
 
 def test_reference_model_reports_the_euler_singularity(derived):
     records = run_scenarios(cases=[5], plants=("reference",), duration=0.1)
-    assert records[0]["time_to_hover_s"] is None
-    assert "Euler singularity" in records[0]["error"]
+    assert isinstance(records[0], ScenarioResult)
+    assert records[0].time_to_hover_s is None
+    assert "Euler singularity" in records[0].error
     assert "case 5" in format_table(records)
 
 
@@ -67,11 +76,12 @@ def case_10_flights():
     return run_scenarios(cases=[10], plants=("mujoco", "reference"), designs=("derived",), duration=10.0)
 
 
+@pytest.mark.slow
 def test_case_10_hovers_and_the_plants_agree(case_10_flights):
     for record in case_10_flights:
-        assert record["error"] is None
-        assert record["time_to_hover_s"] is not None and record["time_to_hover_s"] < SCENARIOS[10].report_time_s
-        assert record["max_velocity_difference_m_s"] < 1e-3
+        assert record.error is None
+        assert record.time_to_hover_s is not None and record.time_to_hover_s < SCENARIOS[10].report_time_s
+        assert record.max_velocity_difference_m_s < 1e-3
 
 
 def test_replay_follows_a_flight_and_raises_when_it_diverges(derived):
@@ -86,6 +96,7 @@ def test_replay_follows_a_flight_and_raises_when_it_diverges(derived):
     assert mujoco_replay.shape == flight.state.shape
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(SCENARIOS))
 def test_every_case_hovers_on_mujoco_faster_than_the_report(derived, case):
     """Issue 4's judgement: each case of Table 11.5 reaches hover on the MuJoCo plant with the

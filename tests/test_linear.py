@@ -5,8 +5,13 @@ import pytest
 
 from mjheli import ReferenceModel, trim
 from mjheli.linear import (
-    DERIVED_STATES, PAPER_STATES, discretise, flapping_held_jacobian, linearise, paper_model,
-)  # fmt: skip
+    DERIVED_STATES,
+    PAPER_STATES,
+    discretise,
+    flapping_held_jacobian,
+    linearise,
+    paper_model,
+)
 from mjheli.state import INPUT_NAMES, U_COL, U_PED, V
 
 RIGID = PAPER_STATES[:9]

@@ -15,6 +15,7 @@ import mjheli
 from mjheli import R50, trim
 from mjheli.params import MODEL_DIR
 from mjheli.plant import MujocoPlant
+from mjheli.state import INPUT_NAMES
 
 AIRCRAFT = MODEL_DIR / "r50.xml"
 SCENE = MODEL_DIR / "scene.xml"
@@ -22,7 +23,7 @@ ROOT = Path(__file__).parents[1]
 
 
 def test_models_ship_inside_the_package():
-    assert MODEL_DIR == Path(mjheli.__file__).parent / "models"
+    assert Path(mjheli.__file__).parent / "models" == MODEL_DIR
     assert AIRCRAFT.is_file() and SCENE.is_file()
     link = ROOT / "mjheli" / "models"
     assert link.is_symlink() and link.resolve() == (ROOT / "models").resolve()
@@ -37,6 +38,19 @@ def test_mass_and_inertia_are_r50_toml():
     assert body.inertia.tolist() == [R50.I_xx, R50.I_yy, R50.I_zz]
     assert body.ipos.tolist() == [0.0, 0.0, 0.0]  # body origin at the COG
     assert body.iquat.tolist() == [1.0, 0.0, 0.0, 0.0]  # principal axes are the body axes
+
+
+def test_pilot_input_ranges_are_r50_toml_limits():
+    """The MJCF's ctrlrange of the four pilot inputs is the parameter file's Table 9.1, and a plant
+    built from other limits carries those."""
+    model = mujoco.MjModel.from_xml_path(str(AIRCRAFT))
+    for name, limits in zip(INPUT_NAMES, R50.input_limits):
+        assert model.actuator(name).ctrlrange.tolist() == limits.tolist(), name
+        assert model.actuator(name).ctrllimited[0] == 1, name
+    wider = R50.replace(u_ped_min=-80.0, u_ped_max=80.0, u_col_max=0.2)
+    plant = MujocoPlant(wider)
+    assert plant.model.actuator("u_ped").ctrlrange.tolist() == [-80.0, 80.0]
+    assert plant.model.actuator("u_col").ctrlrange.tolist() == [0.0, 0.2]
 
 
 def test_rotor_hubs_sit_where_the_parameters_put_them():

@@ -1,4 +1,4 @@
-"""The parameter object and its file loader (MODEL.md section 2, DESIGN.md 'Public contracts')."""
+"""The parameter object and its file loader (docs/model.md section 2)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 import mjheli
 from mjheli.params import UNITS
 
-# MODEL.md section 2, computed from the table's own expressions (not from models/r50.toml).
+# docs/model.md section 2, computed from the table's own expressions (not from models/r50.toml):
+# parameters.m, mrflap.m's rate coefficient and Table 9.1.
 EXPECTED = {
     "R": 5.05 * 0.3048,
     "R_t": 0.26,
@@ -37,9 +38,18 @@ EXPECTED = {
     "A_Q": 0.000018 * 20,
     "B_Q": 0.01,
     "g": 9.81,
+    "flap_rate_gain": 700378.9235 * 0.3064032692e-6 * 29,  # mrflap.m, Omega = 29 pi rad/s
+    "u_lat_min": -0.175,
+    "u_lat_max": 0.175,
+    "u_long_min": -0.175,
+    "u_long_max": 0.175,
+    "u_col_min": 0.0,
+    "u_col_max": 0.175,
+    "u_ped_min": -52.0,
+    "u_ped_max": 52.0,
 }
 
-# The rounded numbers MODEL.md section 2 prints: |value - printed| <= half a unit in the last digit.
+# The rounded numbers docs/model.md section 2 prints: |value - printed| <= half a unit in the last digit.
 PRINTED = {
     "R": (1.53924, 5e-6),
     "I_xx": (1.46680, 5e-6),
@@ -53,37 +63,37 @@ PRINTED = {
 
 
 def test_every_field_has_a_unit_and_no_more():
-    """DESIGN.md: the field names of MODEL.md section 2, each with its unit."""
+    """The field names of docs/model.md section 2, each with its unit."""
     assert set(UNITS) == set(EXPECTED)
     assert {f.name for f in mjheli.Params.__dataclass_fields__.values()} == set(EXPECTED)
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_r50_field_matches_model_md_section_2(name):
-    """Each R-50 number equals MODEL.md section 2's expression (relative 1e-12)."""
+    """Each R-50 number equals docs/model.md section 2's expression (relative 1e-12)."""
     assert getattr(mjheli.R50, name) == pytest.approx(EXPECTED[name], rel=1e-12, abs=1e-15)
 
 
 @pytest.mark.parametrize("name", sorted(PRINTED))
 def test_r50_field_matches_printed_rounded_value(name):
-    """The values MODEL.md section 2 prints, within their rounding."""
+    """The values docs/model.md section 2 prints, within their rounding."""
     value, half_unit = PRINTED[name]
     assert abs(getattr(mjheli.R50, name) - value) <= half_unit
 
 
 def test_r50_derived_disc_area():
-    """MODEL.md section 2: A = pi R^2 = 7.4432 m^2."""
-    assert mjheli.R50.A == pytest.approx(math.pi * EXPECTED["R"] ** 2, rel=1e-12)
+    """docs/model.md section 2: A = pi R^2 = 7.4432 m^2."""
+    assert pytest.approx(math.pi * EXPECTED["R"] ** 2, rel=1e-12) == mjheli.R50.A
     assert abs(mjheli.R50.A - 7.4432) <= 5e-5
 
 
 def test_r50_derived_lock_number():
-    """MODEL.md section 2: gamma = rho a c R^4 / I_b = 5.40375."""
+    """docs/model.md section 2: gamma = rho a c R^4 / I_b = 5.40375."""
     assert abs(mjheli.R50.gamma - 5.40375) <= 5e-6
 
 
 def test_r50_derived_paddle_factor():
-    """MODEL.md section 2: xi = -1 + (R_CR_P / R_CR)^4 = -0.502129."""
+    """docs/model.md section 2: xi = -1 + (R_CR_P / R_CR)^4 = -0.502129."""
     assert abs(mjheli.R50.xi - (-0.502129)) <= 5e-7
 
 

@@ -3,7 +3,6 @@ agreement with the reference model, divergence and the process-global control ca
 
 from __future__ import annotations
 
-import csv
 import importlib.util
 import math
 from pathlib import Path
@@ -14,12 +13,14 @@ import pytest
 
 import mjheli.plant
 from mjheli import R50, ReferenceModel, trim
-from mjheli.frames import EulerSingularityError, body_to_earth, flip_yz, rotate
+from mjheli.errors import DivergenceError, EulerSingularityError, NonFiniteError
+from mjheli.frames import body_to_earth, flip_yz, rotate
 from mjheli.helicopter import rotor_step
-from mjheli.plant import BODY, CONTROL_ROTOR_RATES, DivergenceError, MujocoPlant
-from mjheli.state import CONTROL_ROTOR, EULER, RATES, THETA, VELOCITY, NonFiniteError
+from mjheli.plant import BODY, CONTROL_ROTOR_RATES, MujocoPlant
+from mjheli.state import CONTROL_ROTOR, EULER, RATES, THETA, VELOCITY
 
-NASA = Path(__file__).parents[2] / "shared" / "reference" / "nasa-tm-2015-218675-atmos02" / "Atmos_02_sim_01.csv"
+from nasa import read_rates as read_nasa_rates
+
 BRICK = R50.replace(m=2.267961895, I_xx=0.002568217, I_yy=0.008421012, I_zz=0.009754656)
 HOVER = trim()
 
@@ -124,13 +125,8 @@ def test_applied_wrench_is_the_reference_wrench_rotated_into_mujoco_world():
 
 
 def test_nasa_tumbling_brick_body_rates():
-    if not NASA.is_file():
-        pytest.fail(f"NASA reference data missing: {NASA}")
-    with NASA.open(newline="") as file:
-        rows = list(csv.DictReader(file))
-    axes = ("Roll", "Pitch", "Yaw")
-    reference = np.array([[float(row[f"bodyAngularRateWrtEi_deg_s_{a}"]) for a in axes] for row in rows])
-    times = np.array([float(row["time"]) for row in rows])
+    table = read_nasa_rates()["Atmos_02_sim_01.csv"]
+    times, reference = table[:, 0], table[:, 1:]
     plant = MujocoPlant(BRICK, rotor=False)
     state = np.zeros(16)
     state[RATES] = np.radians(reference[0])
@@ -147,6 +143,7 @@ def test_nasa_tumbling_brick_body_rates():
 # --- agreement with the reference model -----------------------------------------------------
 
 
+@pytest.mark.slow
 def test_agrees_with_reference_from_random_states_near_hover():
     rng = np.random.default_rng(2)
     plant, reference = MujocoPlant(), ReferenceModel()

@@ -28,12 +28,12 @@ states = st.tuples(
     ANGLE, ANGLE, YAW,  # phi, theta, psi
     bounded(2.0), bounded(2.0), bounded(2.0),  # p, q, r [rad/s]
     bounded(0.05), bounded(0.05), bounded(2.0), bounded(2.0),  # flybar flap [rad] and its rate [rad/s]
-).map(np.array)  # fmt: skip
+).map(np.array)
 inputs = st.tuples(
     bounded(0.175), bounded(0.175),  # u_lat, u_long [rad], Table 9.1
     st.floats(0.0, 0.175, allow_nan=False),  # u_col [rad]
     bounded(52.0),  # u_ped [N]
-).map(np.array)  # fmt: skip
+).map(np.array)
 eulers = st.tuples(ANGLE, ANGLE, YAW)
 
 
@@ -43,7 +43,7 @@ def quaternion_matrix(qw, qx, qy, qz) -> np.ndarray:
         [1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
         [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
         [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)],
-    ])  # fmt: skip
+    ])
 
 
 def angle_difference(a: float, b: float) -> float:

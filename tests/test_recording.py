@@ -2,17 +2,17 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
-from rrd import read_columns, series
 
-from mjheli import ReferenceModel, trim
+from mjheli import R50, ReferenceModel, trim
 from mjheli.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from mjheli.recording import blueprint, log_flight, new_stream, save_recording
-from mjheli.state import EULER, INPUT_LIMITS, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
+from mjheli.state import EULER, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
 from mjheli.trajectory import MEASUREMENT_NAMES, Trajectory
+
+from rrd import read_columns, series
 
 SAMPLE = 0.02  # s, the controller's period
 ESTIMATE_NAMES = ("u", "v", "w", "phi", "theta")
@@ -30,7 +30,7 @@ def _fly(offset: dict[int, float], seconds: float = 2.0) -> tuple[np.ndarray, np
     times = SAMPLE * np.arange(n)
     commanded = np.tile(hover.inputs, (n, 1))
     commanded[-5:, U_LAT] = 0.3  # beyond the 0.175 rad limit
-    applied = np.clip(commanded, INPUT_LIMITS[:, 0], INPUT_LIMITS[:, 1])
+    applied = np.clip(commanded, R50.input_limits[:, 0], R50.input_limits[:, 1])
     states = [model.state]
     for inputs in applied[:-1]:
         states.append(model.step(inputs, n=20))
@@ -49,7 +49,7 @@ def flight() -> tuple[Trajectory, np.ndarray]:
         time=times, state=states, commanded=commanded, applied=applied,
         estimate=columns(ESTIMATE_NAMES) + 0.01, estimate_names=ESTIMATE_NAMES,
         measurement=columns(MEASUREMENT_NAMES), plant="mujoco", design="derived", scenario=None,
-    )  # fmt: skip
+    )
     return trajectory, reference_states
 
 
@@ -57,7 +57,7 @@ def flight() -> tuple[Trajectory, np.ndarray]:
 def recording(flight, tmp_path_factory):
     trajectory, reference_states = flight
     path = tmp_path_factory.mktemp("rrd") / "flight.rrd"
-    assert save_recording(trajectory, reference_states, path, description="test *flight*") == path
+    assert save_recording(trajectory, {"reference": reference_states}, path, description="test *flight*") == path
     return path, read_columns(path)
 
 
@@ -68,7 +68,7 @@ def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording
     for entity, expected in [
         ("signals/velocity/mujoco", trajectory.state[:, VELOCITY]),
         ("signals/velocity/reference", reference_states[:, VELOCITY]),
-        ("signals/difference/velocity", trajectory.state[:, VELOCITY] - reference_states[:, VELOCITY]),
+        ("signals/difference/velocity/reference", trajectory.state[:, VELOCITY] - reference_states[:, VELOCITY]),
         ("signals/attitude/reference", reference_states[:, EULER]),
         ("signals/inputs/applied", trajectory.applied),
         ("signals/inputs/commanded", trajectory.commanded),
@@ -81,7 +81,7 @@ def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording
     assert np.abs(trajectory.commanded - trajectory.applied).max() > 0.1  # the test saturates
     times, limits = series(columns, "signals/inputs/upper")
     np.testing.assert_array_equal(times, nanoseconds[[0, -1]])
-    np.testing.assert_array_equal(limits, [INPUT_LIMITS[:, 1]] * 2)
+    np.testing.assert_array_equal(limits, [R50.input_limits[:, 1]] * 2)
 
 
 def test_series_are_named_by_the_state_layout(recording):
@@ -95,7 +95,7 @@ def test_series_are_named_by_the_state_layout(recording):
 def test_the_pose_is_in_mujocos_z_up_world(flight, recording):
     trajectory, reference_states = flight
     _, columns = recording
-    for entity, states in [("world/heli", trajectory.state), ("world/reference", reference_states)]:
+    for entity, states in [("world/mujoco", trajectory.state), ("world/reference", reference_states)]:
         times, translation = columns[(f"/{entity}", "Transform3D:translation")]
         assert len(times) == len(trajectory.time)
         expected = [flip_yz(*row) for row in states[:, POSITION]]
@@ -103,7 +103,7 @@ def test_the_pose_is_in_mujocos_z_up_world(flight, recording):
         _, quaternion = columns[(f"/{entity}", "Transform3D:quaternion")]
         wxyz = [quaternion_ned_to_mujoco(*euler_to_quaternion(*row)) for row in states[:, EULER]]
         np.testing.assert_allclose(np.array(quaternion)[:, 0], np.array(wxyz)[:, [1, 2, 3, 0]], atol=1e-6)
-    for entity in ("world/heli/main_rotor", "world/heli/thrust", "world/heli/tail_rotor", "world/path/mujoco"):
+    for entity in ("world/mujoco/main_rotor", "world/mujoco/thrust", "world/mujoco/tail_rotor", "world/path/mujoco"):
         assert any(key[0] == f"/{entity}" for key in columns), entity
     _, thrust = series(columns, "signals/thrust/mujoco")
     assert thrust[0, 0] == pytest.approx(435.39, rel=1e-3)  # near hover: about m g
@@ -124,5 +124,7 @@ def test_log_flight_without_reference_and_to_an_in_memory_stream(flight):
     log_flight(stream, trajectory, None, description="no reference")
     stream.flush()
     blueprint()  # builds on its own
-    with pytest.raises(ValueError, match="reference_states"):
-        log_flight(stream, trajectory, trajectory.state[:-1])
+    with pytest.raises(ValueError, match="replays"):
+        log_flight(stream, trajectory, {"reference": trajectory.state[:-1]})
+    with pytest.raises(ValueError, match="other plants"):
+        log_flight(stream, trajectory, {"mujoco": trajectory.state})

@@ -7,24 +7,33 @@ tumbling brick, torque-free) and against the conservation laws of a torque-free 
 
 from __future__ import annotations
 
-import csv
-import functools
+import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import mjheli
 from mjheli import rotor
-from mjheli.frames import EulerSingularityError, body_to_earth
+from mjheli.errors import EulerSingularityError, NonFiniteError
+from mjheli.frames import body_to_earth
 from mjheli.state import (
-    BETA_CR1C, BETA_CR1S, INPUT_NAMES, NonFiniteError, P, PHI, PSI, Q, R, STATE_NAMES, THETA, U, V, W,
-)  # fmt: skip
+    BETA_CR1C,
+    BETA_CR1S,
+    INPUT_NAMES,
+    PHI,
+    PSI,
+    STATE_NAMES,
+    THETA,
+    P,
+    Q,
+    R,
+    U,
+    V,
+    W,
+)
 
-NASA_CASE = "reference/nasa-tm-2015-218675-atmos02"
-NASA_FILES = ("Atmos_02_sim_01.csv", "Atmos_02_sim_04.csv")
-RATE_COLUMNS = tuple(f"bodyAngularRateWrtEi_deg_s_{axis}" for axis in ("Roll", "Pitch", "Yaw"))
+from nasa import read_rates as read_nasa_rates
 
 # The brick in SI units, from the case's yaml (nasa_2015_scenario2_tumbling_brick_no_damping.yaml)
 BRICK_YAML = dict(m=2.267961895, I_xx=0.002568217, I_yy=0.008421012, I_zz=0.009754656)
@@ -43,21 +52,6 @@ NO_INPUT = (0.0, 0.0, 0.0, 0.0)
 HOVER_INPUTS = (0.0, 0.0, 0.1026, 0.0)  # MODEL.md section 11: the report's operating point
 
 
-@functools.cache
-def read_nasa_rates(shared_dir: Path) -> dict[str, np.ndarray]:
-    """{file: rows of (time, roll, pitch, yaw rate in deg/s)}; missing data fails the test.
-
-    Called from the test bodies (not a fixture), so missing data is a FAILED test."""
-    folder = shared_dir / NASA_CASE
-    tables = {}
-    for name in NASA_FILES:
-        path = folder / name
-        if not path.is_file():
-            pytest.fail(f"NASA check-case data not found: {path} (shared/ must sit beside the repository)")
-        with path.open(newline="") as handle:
-            rows = list(csv.DictReader(handle))
-        tables[name] = np.array([[float(row["time"])] + [float(row[c]) for c in RATE_COLUMNS] for row in rows])
-    return tables
 
 
 def run_brick(brick: dict, rows: int, steps_per_row: int = 100):
@@ -82,29 +76,29 @@ def brick_run():
     return run_brick(BRICK_YAML, NASA_ROWS)
 
 
-def test_nasa_data_is_the_30_s_case(shared_dir):
+def test_nasa_data_is_the_30_s_case():
     """The two files hold 301 rows at 0.1 s and start at 10, 20, 30 deg/s (inertial)."""
-    for name, table in read_nasa_rates(shared_dir).items():
+    for name, table in read_nasa_rates().items():
         assert table.shape == (NASA_ROWS, 4), name
         np.testing.assert_allclose(table[:, 0], np.arange(301) * 0.1, atol=1e-9)
         np.testing.assert_allclose(table[0, 1:], BRICK_RATES_DEG, atol=1e-9)
 
 
-def test_nasa_tumbling_brick_body_rates(shared_dir, brick_run):
+def test_nasa_tumbling_brick_body_rates(brick_run):
     """NASA TM-2015-218675 check-case 2 (yaml SI values): body rates of both simulations at
     every 0.1 s row over 30 s within 1e-3 deg/s (measured: 6.4e-5 deg/s, all of it from the
     yaml's 7-digit inertia; see the next test)."""
     rates, _, times, _ = brick_run
-    for name, table in read_nasa_rates(shared_dir).items():
+    for name, table in read_nasa_rates().items():
         np.testing.assert_allclose(times, table[:, 0], atol=1e-9)
         deviation = float(np.max(np.abs(rates - table[:, 1:])))
         assert deviation < 1e-3, f"{name}: largest body-rate deviation {deviation:.3g} deg/s"
 
 
-def test_nasa_tumbling_brick_body_rates_with_exact_unit_conversion(shared_dir):
+def test_nasa_tumbling_brick_body_rates_with_exact_unit_conversion():
     """Check-case 2 with the README's US-unit inertia converted exactly: the rates match both
     simulations to 1e-8 deg/s (measured ~1e-10; the README quotes ~1e-9 for exact integration)."""
-    tables = read_nasa_rates(shared_dir)
+    tables = read_nasa_rates()
     rates, _, _, _ = run_brick(BRICK_EXACT, NASA_ROWS)
     for name, table in tables.items():
         deviation = float(np.max(np.abs(rates - table[:, 1:])))
@@ -269,7 +263,7 @@ def test_derivatives_match_section_3_equations():
     out = rotor.evaluate_rotor(
         params, u=u, v=v, w=w, p=p, q=q, beta_CR1s=x[BETA_CR1S], beta_CR1c=x[BETA_CR1C],
         u_lat=inputs[0], u_long=inputs[1], u_col=inputs[2], u_ped=inputs[3],
-    )  # fmt: skip
+    )
     (fx, fy, fz), (L, M, N) = out.force, out.torque
     mg = params.m * params.g
     fx, fy, fz = fx - mg * math.sin(th), fy + mg * math.sin(phi) * math.cos(th), fz + mg * math.cos(phi) * math.cos(th)
@@ -282,7 +276,7 @@ def test_derivatives_match_section_3_equations():
         ((params.I_yy - params.I_zz) * q * r + L) / params.I_xx,
         ((params.I_zz - params.I_xx) * p * r + M) / params.I_yy,
         ((params.I_xx - params.I_yy) * p * q + N) / params.I_zz,
-    ]  # fmt: skip
+    ]
     np.testing.assert_allclose(d[U : R + 1], expected_body, rtol=1e-12, atol=1e-12)
     # position: R_sb = (Cx(phi) Cy(theta) Cz(psi))^T applied to (u, v, w), (4.4)-(4.8)
     cx = np.array([[1, 0, 0], [0, math.cos(phi), math.sin(phi)], [0, -math.sin(phi), math.cos(phi)]])
@@ -303,7 +297,7 @@ def simulate(inputs, duration: float) -> np.ndarray:
     model = mjheli.ReferenceModel(timestep=DT)
     model.reset(np.zeros(16))
     states = [model.state]
-    for _ in range(int(round(duration / DT))):
+    for _ in range(round(duration / DT)):
         states.append(model.step(inputs))
     return np.array(states)
 
@@ -315,7 +309,7 @@ def main_rotor_flapping_along(states, inputs) -> tuple[np.ndarray, np.ndarray]:
         out = rotor.evaluate_rotor(
             mjheli.R50, u=x[U], v=x[V], w=x[W], p=x[P], q=x[Q], beta_CR1s=x[BETA_CR1S], beta_CR1c=x[BETA_CR1C],
             u_lat=inputs[0], u_long=inputs[1], u_col=inputs[2], u_ped=inputs[3],
-        )  # fmt: skip
+        )
         b1s.append(out.main_rotor.beta_1s)
         b1c.append(out.main_rotor.beta_1c)
     return np.array(b1s), np.array(b1c)
@@ -370,7 +364,7 @@ def test_open_loop_cause_and_effect_order(unforced, fraction):
     for name in CHAIN:
         assert signs[name] == CHAIN_SIGNS[name], f"{name} responds with sign {signs[name]}"
     order = ["beta_1s", "p", "beta_1c", "q", "u"]
-    for first, then in zip(order, order[1:]):
+    for first, then in itertools.pairwise(order):
         assert times[first] < times[then], f"{first} at {times[first]} s should precede {then} at {times[then]} s"
     assert times["v"] < times["p"]
 
@@ -378,7 +372,7 @@ def test_open_loop_cause_and_effect_order(unforced, fraction):
 def test_open_loop_signs_once_significant(unforced):
     """Section 11: once each chain signal exceeds 1 % of its peak, it keeps Figure 7.5's sign
     for the rest of the 3 s window."""
-    t, signals, _ = unforced
+    _, signals, _ = unforced
     for name in CHAIN:
         s = signals[name]
         start = np.flatnonzero(np.abs(s) > 0.01 * np.max(np.abs(s)))[0]

@@ -156,7 +156,7 @@ def test_rotor_wrench_against_numpy_cross_products(params, case):
 def test_rotor_wrench_r50_closed_form():
     """Section 7: with l_m = y_m = h_t = 0, L = F_y h_m + Q sin b1c, M = -F_x h_m - Q sin b1s."""
     T, b1s, b1c = 450.0, 0.03, -0.02
-    force, torque = rotor.rotor_wrench(P, T=T, u_ped=1.0, beta_1s=b1s, beta_1c=b1c)
+    _, torque = rotor.rotor_wrench(P, T=T, u_ped=1.0, beta_1s=b1s, beta_1c=b1c)
     Q = rotor.main_rotor_drag(P, T)
     assert torque[0] == pytest.approx(T * math.sin(b1s) * 0.2 + Q * math.sin(b1c), abs=1e-12)
     assert torque[1] == pytest.approx(T * math.sin(b1c) * 0.2 - Q * math.sin(b1s), abs=1e-12)
@@ -202,34 +202,83 @@ def test_flapping_dihedral_term():
     assert ((d_u(0.1 + h) - d_u(0.1 - h)) / (2 * h))[1] == pytest.approx(-0.019016, abs=5e-7)
 
 
-def mrflap_as_printed(*, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
-    """MODEL.md section 8's code form, transcribed independently."""
+def mrflap_as_printed(*, p, q, A_MR, B_MR, u, v, w, v_i, theta_0, magnitudes=False):
+    """MODEL.md section 8's code form, transcribed independently; with `magnitudes`, the sum of
+    the terms' absolute values (the arguments are then passed as magnitudes)."""
     k, pi = 0.3064032692e-6, math.pi
+    sign = 1.0 if magnitudes else -1.0
     b1s = k / pi**2 * (
-        -194971.4399 * pi * theta_0 * v + 3263672.749 * pi**2 * A_MR - 700378.9235 * pi * p
-        - 112540.4396 * pi * q + 818.9698850 * A_MR * u**2 + 2456.909655 * A_MR * v**2
-        + 3275.879540 * v_i * v - 3275.879540 * w * v + 1637.939770 * B_MR * u * v
-    )  # fmt: skip
+        sign * 194971.4399 * pi * theta_0 * v + 3263672.749 * pi**2 * A_MR + sign * 700378.9235 * pi * p
+        + sign * 112540.4396 * pi * q + 818.9698850 * A_MR * u**2 + 2456.909655 * A_MR * v**2
+        + 3275.879540 * v_i * v + sign * 3275.879540 * w * v + 1637.939770 * B_MR * u * v
+    )
     b1c = k / pi**2 * (
         2456.909655 * B_MR * u**2 + 3263672.749 * pi**2 * B_MR + 818.9698850 * B_MR * v**2
-        - 112540.4396 * pi * p + 700378.9235 * pi * q - 194971.4399 * pi * theta_0 * u
-        + 3275.879540 * v_i * u - 3275.879540 * w * u + 1637.939770 * A_MR * u * v
-    )  # fmt: skip
+        + sign * 112540.4396 * pi * p + 700378.9235 * pi * q + sign * 194971.4399 * pi * theta_0 * u
+        + 3275.879540 * v_i * u + sign * 3275.879540 * w * u + 1637.939770 * A_MR * u * v
+    )
     return b1s, b1c
 
 
+# mrflap.m's printed numbers: each coefficient, times k/pi^2 and its powers of pi, against the
+# form main_rotor_flapping derives from Omega and R (docs/model.md section 8). k and every
+# coefficient are printed to 10 significant digits, each off by at most 5e-10 relative, so
+# their product is known to 1e-9 relative.
+PRINTED_DIGITS = 1e-9
+PRINTED_FLAPPING = {  # name: (printed number, power of pi, derived value)
+    "unit gain": (3263672.749, 2, lambda: 1.0),
+    "cross rate": (112540.4396, 1, lambda: 1.0 / P.Omega),
+    "dihedral": (194971.4399, 1, lambda: 8.0 / 3.0 / (P.Omega * P.R)),
+    "mu^2 / 2": (818.9698850, 0, lambda: 0.5 / (P.Omega * P.R) ** 2),
+    "3 mu^2 / 2": (2456.909655, 0, lambda: 1.5 / (P.Omega * P.R) ** 2),
+    "inflow": (3275.879540, 0, lambda: 2.0 / (P.Omega * P.R) ** 2),
+    "coupling": (1637.939770, 0, lambda: 1.0 / (P.Omega * P.R) ** 2),
+    "on-axis rate": (700378.9235, 1, lambda: P.flap_rate_gain / P.Omega),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PRINTED_FLAPPING))
+def test_flapping_coefficients_are_mrflap_m_to_its_printed_digits(name):
+    """Section 8: each coefficient the R-50 file gives equals mrflap.m's to its printed digits."""
+    printed, pi_power, derived = PRINTED_FLAPPING[name]
+    report = printed * 0.3064032692e-6 * math.pi ** (pi_power - 2)
+    assert derived() == pytest.approx(report, rel=PRINTED_DIGITS, abs=0)
+
+
 def test_flapping_matches_printed_code_form():
-    """Section 8: main_rotor_flapping equals the printed (6.18)-(6.19) at random points (rel 1e-12)."""
+    """Section 8: main_rotor_flapping equals the printed (6.18)-(6.19) at random points, to the
+    printed digits: within 1e-9 of the sum of the terms' magnitudes."""
     rng = np.random.default_rng(835)
     for _ in range(50):
         point = dict(
             p=rng.uniform(-2, 2), q=rng.uniform(-2, 2), A_MR=rng.uniform(-0.1, 0.1), B_MR=rng.uniform(-0.1, 0.1),
             u=rng.uniform(-15, 15), v=rng.uniform(-15, 15), w=rng.uniform(-10, 10),
             v_i=rng.uniform(0, 8), theta_0=rng.uniform(0, 0.175),
-        )  # fmt: skip
+        )
         expected = mrflap_as_printed(**point)
+        magnitude = mrflap_as_printed(**{name: abs(value) for name, value in point.items()}, magnitudes=True)
         got = rotor.main_rotor_flapping(P, **point)
-        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-15)
+        assert np.all(np.abs(np.subtract(got, expected)) <= PRINTED_DIGITS * np.array(magnitude))
+
+
+def test_heavier_blade_or_faster_rotor_changes_the_flapping_as_the_equations_say():
+    """Section 8 and 10: the flapping coefficients follow the file. Doubling Omega halves the
+    rate terms; a heavier blade (I_b) lowers the flybar's Lock number gamma_e and so its damping."""
+    fast = P.replace(Omega=2 * P.Omega)
+    d_p = lambda params: (  # noqa: E731
+        np.subtract(rotor.main_rotor_flapping(params, **{**ZERO_FLAP, "p": 1e-3}), rotor.main_rotor_flapping(params, **ZERO_FLAP))
+        / 1e-3
+    )
+    np.testing.assert_allclose(d_p(fast), d_p(P) / 2, rtol=1e-9)
+    heavy = P.replace(I_b=2 * P.I_b)
+    assert heavy.gamma_e == pytest.approx(P.gamma_e / 2, rel=1e-12)
+    state = dict(beta_CR1s=0.0, beta_CR1c=0.0, beta_CR1s_dot=0.0, beta_CR1c_dot=0.01, A_SP=0.0, B_SP=0.0,
+                 p=0.0, q=0.0, p_dot=0.0, q_dot=0.0)
+    damping = lambda params: rotor.control_rotor_derivatives(params, **state)[3] / 0.01  # noqa: E731
+    assert damping(heavy) == pytest.approx(damping(P) / 2, rel=1e-12)
+
+
+ZERO_FLAP = dict(p=0.0, q=0.0, A_MR=0.0, B_MR=0.0, u=0.0, v=0.0, w=0.0, v_i=0.0, theta_0=0.1)
 
 
 # ------------------------------------------------------------------ section 9: mixer
@@ -238,8 +287,8 @@ def test_flapping_matches_printed_code_form():
 def test_mixer_gains():
     """Section 9: A_MR = K_MR A_SP + K_CR b_CR1s, B_MR = K_MR B_SP - K_CR b_CR1c (K_MR 0.2, K_CR 0.8)."""
     A_MR, B_MR = rotor.mixer(P, A_SP=0.1, B_SP=-0.05, beta_CR1s=0.02, beta_CR1c=0.03)
-    assert A_MR == pytest.approx(0.2 * 0.1 + 0.8 * 0.02, abs=1e-15)
-    assert B_MR == pytest.approx(0.2 * -0.05 - 0.8 * 0.03, abs=1e-15)
+    assert pytest.approx(0.2 * 0.1 + 0.8 * 0.02, abs=1e-15) == A_MR
+    assert pytest.approx(0.2 * -0.05 - 0.8 * 0.03, abs=1e-15) == B_MR
     assert rotor.mixer(P, A_SP=1.0, B_SP=0.0, beta_CR1s=0.0, beta_CR1c=0.0) == pytest.approx((0.2, 0.0))
     assert rotor.mixer(P, A_SP=0.0, B_SP=0.0, beta_CR1s=0.0, beta_CR1c=1.0) == pytest.approx((0.0, -0.8))
 
@@ -261,18 +310,18 @@ def test_solve_main_rotor_is_a_joint_fixed_point(case):
     b1s, b1c = rotor.main_rotor_flapping(
         P, p=case["p"], q=case["q"], A_MR=case["A_MR"], B_MR=case["B_MR"],
         u=case["u"], v=case["v"], w=case["w"], v_i=main.v_i, theta_0=case["theta_0"],
-    )  # fmt: skip
+    )
     assert (b1s, b1c) == pytest.approx((main.beta_1s, main.beta_1c), abs=1e-12)
     T, v_i = rotor.thrust_inflow(
         P, u=case["u"], v=case["v"], w=case["w"], beta_1s=main.beta_1s, beta_1c=main.beta_1c,
         theta_0=case["theta_0"],
-    )  # fmt: skip
-    assert T == pytest.approx(main.T, rel=1e-10, abs=1e-9)
+    )
+    assert pytest.approx(main.T, rel=1e-10, abs=1e-9) == T
     assert v_i == pytest.approx(main.v_i, rel=1e-10, abs=1e-10)
     r_thrust, r_inflow = inflow_residuals(
         main.T, main.v_i, u=case["u"], v=case["v"], w=case["w"],
         beta_1s=main.beta_1s, beta_1c=main.beta_1c, theta_0=case["theta_0"],
-    )  # fmt: skip
+    )
     assert abs(r_thrust) <= 1e-10 * max(1.0, abs(main.T)) and abs(r_inflow) <= 1e-10 * max(1.0, main.v_i**2)
 
 
@@ -286,7 +335,7 @@ def flybar_rates(x, *, A_SP=0.0, B_SP=0.0, p=0.0, q=0.0) -> np.ndarray:
             P, beta_CR1s=s, beta_CR1c=c, beta_CR1s_dot=s_dot, beta_CR1c_dot=c_dot,
             A_SP=A_SP, B_SP=B_SP, p=p, q=q, p_dot=0.0, q_dot=0.0,
         )
-    )  # fmt: skip
+    )
 
 
 def flybar_matrix() -> np.ndarray:
@@ -318,7 +367,7 @@ def test_flybar_steady_response_gives_unit_main_rotor_gain():
     for A_SP, B_SP in [(0.1, 0.0), (0.0, 0.1), (-0.07, 0.04)]:
         steady = np.linalg.solve(flybar_matrix(), -flybar_rates(np.zeros(4), A_SP=A_SP, B_SP=B_SP))
         A_MR, B_MR = rotor.mixer(P, A_SP=A_SP, B_SP=B_SP, beta_CR1s=steady[0], beta_CR1c=steady[1])
-        assert (A_MR, B_MR) == pytest.approx((A_SP, B_SP), abs=1e-12)
+        assert pytest.approx((A_SP, B_SP), abs=1e-12) == (A_MR, B_MR)
 
 
 def test_flybar_eigenvalues():
@@ -343,7 +392,7 @@ def test_flybar_step_response_time_and_cross_coupling():
     sol = solve_ivp(
         lambda t, x: flybar_rates(x, A_SP=1.0), (0.0, 0.6), np.zeros(4),
         method="DOP853", rtol=1e-10, atol=1e-12, dense_output=True,
-    )  # fmt: skip
+    )
     assert sol.success
 
     def mixed(t):

@@ -31,7 +31,7 @@ def test_bench_run_returns_positive_finite_timings():
         "real_time_factor", "closed_loop_flight_wall_s", "closed_loop_real_time_factor", "reference_replay_wall_s",
         "replay_share_of_flight", "save_recording_wall_s", "log_in_memory_wall_s", "recording_bytes",
         "logging_share_of_flight", "in_memory_logging_share_of_flight", "logging_case", "logging_samples",
-    }  # fmt: skip
+    }
     assert expected <= set(result)
     for key, value in result.items():
         assert math.isfinite(value) and value > 0, key
@@ -47,7 +47,7 @@ def test_bench_main_prints_the_logging_overhead(capsys):
     _load("bench").main(["--steps", "30", "--flight", "0.3", "--case", "10"])
     out = capsys.readouterr().out
     for label in ("bare mj_step", "plant step (RK4", "reference step", "rotor_step", "real-time factor",
-                  "closed loop, case 10", "reference replay", "save_recording", "log_flight (in memory)"):  # fmt: skip
+                  "closed loop, case 10", "reference replay", "save_recording", "log_flight (in memory)"):
         assert label in out, label
     assert "logging overhead" in out and "target <= 20%" in out
 

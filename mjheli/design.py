@@ -1,0 +1,274 @@
+"""Controller designs: the frozen result of designing the report's hover controller (chapter 10).
+
+LQ feedback on a Kalman predictor's estimate, a known constant disturbance and integral action,
+sampled at 20 ms with a zero-order hold. Design model, in deviations from an operating point,
+state z = [x; d; x_i] as in the report's extmat_int_dist.m:
+
+    x(k+1)   = Phi x(k) + Gamma u(k) + Gamma_d d     plant (ZOH of the linear model)
+    d(k+1)   = d(k)                                  known disturbance on v' (10.9)-(10.11)
+    x_i(k+1) = x_i(k) - H_i x(k)                     integral action (10.28)
+    u(k)     = -L z(k) = -L_x x^(k) - L_d d - L_i x_i(k)                        (10.32)
+
+minimising sum z'Q1 z + u'Q2 u with Q1 = diag(Q1s, Q1d, Q1i) (10.47)-(10.49). The state x is
+not measured: x^ comes from the one-step Kalman predictor (10.38)-(10.41)
+
+    x^(k+1) = Phi x^(k) + Gamma u_applied(k) + Gamma_d d + K (y(k) - H x^(k)).
+
+Two designs:
+
+- ``"paper"``: the report's published model (8.64)-(8.67), its weights, K_dist = -0.1226
+  (twice the model's -0.0616, docs/model.md 12.3), operating point u_col = 0.1026 rad, integrators
+  on all seven outputs, no anti-windup.
+- ``"derived"``: our 13-state linearisation about `mjheli.trim()`, our weights (see
+  `derived_weights`), K_dist from the model (0 at the true trim), integrators on u, v, w, psi
+  only, and conditional integration as anti-windup.
+
+Why the derived design integrates four outputs, not seven: with four inputs, at most four
+integrators can be placed. The integrals of p, q, r duplicate phi, theta, psi (phi' = p), so
+three combinations of z are invariant under any input: w'(Phi_z - I) = 0 and w' Gamma_z = 0.
+They stay at eigenvalue 1 whatever the gain; DARE solvers (control.dlqr) reject such a
+system, and the report's 2000-step recursion lets S grow along them while L converges. `lq_gain`
+solves this exactly: it splits z into a stabilisable part and the input-invariant combinations
+(d and those three), solves control.dlqr on the first and treats the second as constant
+exogenous signals, which is the limit the report's recursion converges to.
+
+A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`)
+and never changes; `mjheli.controller.HoverController` runs one. To add a design, write a
+function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import control
+import numpy as np
+
+from .errors import InputError
+from .linear import DiscreteModel, LinearModel, discretise, linearise, paper_model
+from .params import R50, Params
+from .state import INPUT_NAMES, STATE_NAMES
+from .trajectory import MEASUREMENT_NAMES
+
+SAMPLE_TIME = 0.02  # s, the report's 20 ms
+
+# R_ey = 0 in the report is singular; this regularisation (relative to the largest R_ex entry)
+# moves the predictor gain by < 1e-6 relative (tests/test_controller.py).
+MEASUREMENT_NOISE_FLOOR = 1e-12
+
+
+@dataclasses.dataclass(frozen=True)
+class Weights:
+    """LQ and Kalman weights of one design, diagonals in the order of the design's states."""
+
+    Q1s: np.ndarray  # plant states
+    Q1d: float  # disturbance state
+    Q1i: np.ndarray  # integrators, in the order of `integrated`
+    Q2: np.ndarray  # inputs u_lat, u_long, u_col, u_ped
+    R_ex: np.ndarray  # process noise of the predictor, per plant state
+    R_ey: np.ndarray  # measurement noise, per MEASUREMENT_NAMES
+    integrated: tuple[str, ...]  # measured outputs with integral action
+
+
+PAPER_WEIGHTS = Weights(  # (10.42), (10.47)-(10.49); states PAPER_STATES
+    Q1s=np.array([1e6, 1e6, 1e6, 3270, 32.7, 100, 13210, 132.1, 1e4, 14.6, 14.6]),
+    Q1d=0.0,
+    Q1i=1e-3 * np.array([1e6, 1e6, 1e6, 3270, 32.7, 100, 1e4]),
+    Q2=1e4 * np.array([32.7, 32.7e7, 32.7, 10]),
+    R_ex=np.array([100, 100, 1, 1e4, 1e4, 1, 1, 1, 1, 1, 1.0]),
+    R_ey=np.zeros(len(MEASUREMENT_NAMES)),
+    integrated=MEASUREMENT_NAMES,
+)
+
+
+def _bryson(limits: dict[str, float], names: tuple[str, ...]) -> np.ndarray:
+    """Bryson's rule: weight 1 / (acceptable deviation)^2 per entry."""
+    return np.array([1.0 / limits[name] ** 2 for name in names])
+
+
+# Derived weights by Bryson's rule, 1 / (acceptable deviation)^2. The scale is set by the
+# recoveries of Table 11.5, not by the hover box: velocities 10 m/s (the cases start at up to
+# 14 m/s, and 60 m/s down), roll and pitch 0.5 rad, yaw 0.5 rad, roll and pitch rates 0.2 rad/s,
+# yaw rate 0.5 rad/s, inputs their Table 9.1 half-ranges. Tighter velocity weights (1-5 m/s
+# were tried) make the regulator answer a 14 m/s offset with commands several times the
+# cyclic's range; saturated for most of the flight, the linear design no longer holds and the
+# aircraft tumbles in cases 1-5 and 7-9. With these weights the inputs saturate in under 10 %
+# of the samples and every case recovers (scripts/figures.py, `mjheli scenarios`). The
+# flybar states are left to their own damping. Predictor: the sensors are noise-free, so the
+# measured states are trusted (R_ey small) and process noise on every state lets the
+# predictor recover phi, theta and the flybar within a few samples.
+DERIVED_STATE_DEVIATION = {
+    "u": 10.0, "v": 10.0, "w": 10.0, "phi": 0.5, "theta": 0.5, "psi": 0.5,
+    "p": 0.2, "q": 0.2, "r": 0.5,
+    "beta_CR1s": 1.0, "beta_CR1c": 1.0, "beta_CR1s_dot": 100.0, "beta_CR1c_dot": 100.0,
+}
+DERIVED_INTEGRATED = ("u", "v", "w", "psi")
+DERIVED_INTEGRAL_DEVIATION = {"u": 30.0, "v": 30.0, "w": 30.0, "psi": 1.0}  # sums of (10.28), m/s and rad
+DERIVED_INPUT_DEVIATION = {"u_lat": 0.175, "u_long": 0.175, "u_col": 0.0875, "u_ped": 52.0}
+DERIVED_PROCESS_NOISE = {
+    "u": 1.0, "v": 1.0, "w": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0,
+    "p": 1.0, "q": 1.0, "r": 1.0,
+    "beta_CR1s": 1.0, "beta_CR1c": 1.0, "beta_CR1s_dot": 1.0, "beta_CR1c_dot": 1.0,
+}
+DERIVED_MEASUREMENT_NOISE = 1e-4
+
+
+def derived_weights(state_names: tuple[str, ...]) -> Weights:
+    return Weights(
+        Q1s=_bryson(DERIVED_STATE_DEVIATION, state_names),
+        Q1d=0.0,
+        Q1i=_bryson(DERIVED_INTEGRAL_DEVIATION, DERIVED_INTEGRATED),
+        Q2=_bryson(DERIVED_INPUT_DEVIATION, INPUT_NAMES),
+        R_ex=np.array([DERIVED_PROCESS_NOISE[name] for name in state_names]),
+        R_ey=np.full(len(MEASUREMENT_NAMES), DERIVED_MEASUREMENT_NOISE),
+        integrated=DERIVED_INTEGRATED,
+    )
+
+
+def augmented_system(plant: DiscreteModel, integrated: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi_z, Gamma_z) of z = [x; d; x_i], the report's extmat_int_dist.m."""
+    n = plant.Phi.shape[0]
+    H_i = plant.H[[MEASUREMENT_NAMES.index(name) for name in integrated]]
+    n_i = len(integrated)
+    Phi_z = np.zeros((n + 1 + n_i, n + 1 + n_i))
+    Phi_z[:n, :n] = plant.Phi
+    Phi_z[:n, n] = plant.Gamma_d[:, 0]
+    Phi_z[n, n] = 1.0
+    Phi_z[n + 1 :, :n] = -H_i
+    Phi_z[n + 1 :, n + 1 :] = np.eye(n_i)
+    Gamma_z = np.vstack([plant.Gamma, np.zeros((1 + n_i, plant.Gamma.shape[1]))])
+    return Phi_z, Gamma_z
+
+
+def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q2: np.ndarray) -> np.ndarray:
+    """Stationary discrete LQ gain L, u = -L z, for a system with input-invariant states.
+
+    The combinations w'z with w'(Phi - I) = 0, w'Gamma = 0 (constant disturbances, redundant
+    integrators) are constant whatever u does. With W an orthonormal basis of them and P of
+    its complement, z = P'z_c + W zeta, and
+
+        z_c(k+1) = A_c z_c + B_c u + E zeta,   A_c = P Phi P', B_c = P Gamma, E = P Phi W.
+
+    control.dlqr gives L_c, S_c for (A_c, B_c, P Q1 P', Q2). The constant zeta enters the
+    optimal control as a feed-forward: with A_cl = A_c - B_c L_c and N = P Q1 W,
+
+        L_zeta = (Q2 + B_c' S_c B_c)^-1 B_c' (I - A_cl')^-1 (S_c E + N),
+
+    the fixed point of the Riccati recursion's cross term; L = L_c P + L_zeta W'.
+    """
+    size = Phi.shape[0]
+    _, singular, vt = np.linalg.svd(np.hstack([Phi - np.eye(size), Gamma]).T)
+    rank = int(np.sum(singular > 1e-9 * singular[0]))
+    P, W = vt[:rank], vt[rank:].T  # left singular vectors of the transpose = rows of vt
+    A_c, B_c, E = P @ Phi @ P.T, P @ Gamma, P @ Phi @ W
+    Q_c = P @ Q1 @ P.T
+    L_c, S_c, _ = control.dlqr(A_c, B_c, 0.5 * (Q_c + Q_c.T), Q2)  # symmetric up to round-off
+    A_cl = A_c - B_c @ L_c
+    G = np.linalg.solve(np.eye(rank) - A_cl.T, S_c @ E + P @ Q1 @ W)
+    L_zeta = np.linalg.solve(Q2 + B_c.T @ S_c @ B_c, B_c.T @ G)
+    return L_c @ P + L_zeta @ W.T
+
+
+def coriolis_input_matrix(model: LinearModel, dt: float) -> np.ndarray:
+    """ZOH input matrix (n, 3) of known accelerations on u', v', w' for the model's states."""
+    B = np.zeros((len(model.state_names), 3))
+    for column, name in enumerate(("u", "v", "w")):
+        B[model.index(name), column] = 1.0
+    sampled = control.sample_system(control.ss(model.A, B, np.eye(len(model.state_names)), 0.0), dt, method="zoh")
+    return np.asarray(sampled.B)
+
+
+def predictor_gain(plant: DiscreteModel, R_ex: np.ndarray, R_ey: np.ndarray) -> np.ndarray:
+    """One-step Kalman predictor gain K = Phi P H'(R_ey + H P H')^-1 (10.38)-(10.41), control.dlqe.
+
+    A singular R_ey (the report's 0) is lifted to MEASUREMENT_NOISE_FLOOR * max(R_ex).
+    """
+    floor = MEASUREMENT_NOISE_FLOOR * float(np.max(R_ex))
+    K, _, _ = control.dlqe(plant.Phi, np.eye(plant.Phi.shape[0]), plant.H, np.diag(R_ex), np.diag(np.maximum(R_ey, floor)))
+    return np.asarray(K)
+
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ControllerDesign:
+    """Everything a hover controller needs, computed once: gains, models and the runtime choices.
+
+    The runtime (`HoverController`) holds only the estimate and the integrators; every choice
+    that distinguishes one design from another lives here as data.
+    """
+
+    name: str
+    model: LinearModel  # continuous design model, deviations from its operating point
+    plant: DiscreteModel  # its ZOH sample at SAMPLE_TIME
+    weights: Weights
+    L: np.ndarray  # LQ gain on z = [x; d; x_i], u = -L z
+    K: np.ndarray  # one-step predictor gain
+    anti_windup: bool  # conditional integration: integrators hold while an input saturates
+    starts_from_measurement: bool  # first update sets the measured states of the estimate
+    Gamma_coriolis: np.ndarray | None  # ZOH input of the velocity x rate products, or None
+    input_limits: np.ndarray  # (4, 2) saturation, from the parameter file
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.model.state_names
+
+    @property
+    def integrated(self) -> list[int]:
+        """Indices into MEASUREMENT_NAMES of the integrated outputs."""
+        return [MEASUREMENT_NAMES.index(name) for name in self.weights.integrated]
+
+    @property
+    def operating_outputs(self) -> np.ndarray:
+        state = self.model.operating_state
+        return np.array([state[STATE_NAMES.index(name)] for name in MEASUREMENT_NAMES])
+
+    @property
+    def estimate_offset(self) -> np.ndarray:
+        """The operating point of each estimated state (0 for states outside STATE_NAMES)."""
+        state = self.model.operating_state
+        return np.array([state[STATE_NAMES.index(n)] if n in STATE_NAMES else 0.0 for n in self.model.state_names])
+
+
+def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, anti_windup: bool,
+            starts_from_measurement: bool, coriolis: bool) -> ControllerDesign:
+    plant = discretise(model, SAMPLE_TIME)
+    Phi_z, Gamma_z = augmented_system(plant, weights.integrated)
+    Q1 = np.diag(np.concatenate([weights.Q1s, [weights.Q1d], weights.Q1i]))
+    return ControllerDesign(
+        name=name, model=model, plant=plant, weights=weights,
+        L=lq_gain(Phi_z, Gamma_z, Q1, np.diag(weights.Q2)),
+        K=predictor_gain(plant, weights.R_ex, weights.R_ey),
+        anti_windup=anti_windup, starts_from_measurement=starts_from_measurement,
+        Gamma_coriolis=coriolis_input_matrix(model, SAMPLE_TIME) if coriolis else None,
+        input_limits=np.array(params.input_limits),
+    )
+
+
+def paper_design(params: Params = R50) -> ControllerDesign:
+    """The report's design: its published model, weights and K_dist; integrators on all seven
+    outputs, no anti-windup, the estimate starting at the operating point. `params` gives only
+    the actuator limits (the published model is fixed)."""
+    return _design("paper", paper_model(), PAPER_WEIGHTS, params,
+                   anti_windup=False, starts_from_measurement=False, coriolis=False)
+
+
+def derived_design(params: Params = R50) -> ControllerDesign:
+    """Our design: the 13-state linearisation of `params` about its trim, `derived_weights`,
+    integrators on u, v, w, psi with conditional integration, the estimate started from the first
+    measurement (else u = 14 m/s looks like a 12 rad pitch to the predictor), and the velocity x
+    rate products fed to the predictor as a known input."""
+    model = linearise(params)
+    return _design("derived", model, derived_weights(model.state_names), params,
+                   anti_windup=True, starts_from_measurement=True, coriolis=True)
+
+
+DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {"derived": derived_design, "paper": paper_design}
+
+
+def make_design(name: str, params: Params = R50) -> ControllerDesign:
+    """The registered design `name` for `params`."""
+    try:
+        return DESIGNS[name](params)
+    except KeyError:
+        raise InputError(f"design must be one of {', '.join(map(repr, DESIGNS))}, got {name!r}") from None

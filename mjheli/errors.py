@@ -1,0 +1,43 @@
+"""The errors mjheli raises: one base class, and the few kinds a caller needs to tell apart.
+
+Catch `MjheliError` for "this flight, file or input could not be used"; the subclasses say why.
+Each also derives from the built-in exception it refines, so ``except ValueError`` keeps working.
+"""
+
+from __future__ import annotations
+
+
+class MjheliError(Exception):
+    """Base class of every error mjheli raises on purpose."""
+
+
+class ParameterError(MjheliError, ValueError):
+    """A parameter set or file that cannot describe a helicopter; the message names the field."""
+
+
+class InputError(MjheliError, ValueError):
+    """A state, input vector or argument that mjheli cannot use; the message names the entry."""
+
+
+class NonFiniteError(InputError):
+    """A state, input or result holding NaN or infinity."""
+
+
+class DivergenceError(NonFiniteError):
+    """A plant's solution left the finite numbers, or its integrator flagged it as diverging."""
+
+
+class EulerSingularityError(MjheliError, ValueError):
+    """The 3-2-1 Euler kinematics are singular: cos(theta) = 0."""
+
+
+class RotorConvergenceError(MjheliError, ArithmeticError):
+    """The thrust / inflow / flapping solution did not converge."""
+
+
+class TrimError(MjheliError, ArithmeticError):
+    """No hover trim was found for a parameter set."""
+
+
+class ReplayDivergedError(MjheliError):
+    """An open-loop replay drifted away from the trajectory it replays."""
