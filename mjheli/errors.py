@@ -40,4 +40,13 @@ class TrimError(MjheliError, ArithmeticError):
 
 
 class ReplayDivergedError(MjheliError):
-    """An open-loop replay drifted away from the trajectory it replays."""
+    """An open-loop replay drifted away from the trajectory it replays, or its plant failed.
+
+    `states` holds the replay up to the last sample that still followed the flight (M rows at
+    the flight's first M sample times) and `time` the sample time at which it stopped [s].
+    """
+
+    def __init__(self, message: str, *, states=None, time: float | None = None):
+        super().__init__(message)
+        self.states = states
+        self.time = time

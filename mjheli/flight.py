@@ -94,24 +94,29 @@ def replay(plant: Plant, trajectory: Trajectory, max_deviation: float = 1.0) -> 
     The helicopter is open-loop unstable, so small plant differences grow; once any velocity
     [m/s], Euler angle [rad] or rate [rad/s] differs from the recorded one by more than
     `max_deviation`, this raises ReplayDivergedError naming the time rather than return a
-    trajectory that no longer describes the same flight.
+    trajectory that no longer describes the same flight; the error's `states` keep the replay
+    up to the last sample that still followed the flight, so it is not lost.
     """
     n_steps = _steps_per_sample(plant)
     plant.reset(trajectory.state[0])
     states = [plant.state]
     compared = np.r_[np.arange(16)[VELOCITY], np.arange(16)[EULER], np.arange(16)[RATES]]
     for row in range(1, len(trajectory.time)):
+        time = float(trajectory.time[row])
         try:
-            states.append(plant.step(trajectory.applied[row - 1], n=n_steps))
+            state = plant.step(trajectory.applied[row - 1], n=n_steps)
         except MjheliError as error:
-            raise ReplayDivergedError(f"replay on the {plant.name} plant failed at t = {trajectory.time[row]:.2f} s: {error}") from error
-        worst = np.abs(state_difference(states[-1], trajectory.state[row])[compared])
+            message = f"replay on the {plant.name} plant failed at t = {time:.2f} s: {error}"
+            raise ReplayDivergedError(message, states=np.array(states), time=time) from error
+        worst = np.abs(state_difference(state, trajectory.state[row])[compared])
         if worst.max() > max_deviation:
             name = STATE_NAMES[compared[int(np.argmax(worst))]]
             raise ReplayDivergedError(
-                f"replay on the {plant.name} plant diverged at t = {trajectory.time[row]:.2f} s: "
-                f"{name} differs by {worst.max():.3g} (limit {max_deviation})"
+                f"replay on the {plant.name} plant diverged at t = {time:.2f} s: "
+                f"{name} differs by {worst.max():.3g} (limit {max_deviation})",
+                states=np.array(states), time=time,
             )
+        states.append(state)
     return np.array(states)
 
 

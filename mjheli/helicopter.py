@@ -23,7 +23,7 @@ def rotor_step(params: Params, body, control_rotor, inputs) -> RotorStep:
 
     body = (u, v, w, p, q, r) in FRD; control_rotor = (beta_CR1s, beta_CR1c, beta_CR1s_dot,
     beta_CR1c_dot); inputs = (u_lat, u_long, u_col, u_ped). The control rotor feels the body's
-    angular acceleration, which is Euler's equations (4.26)-(4.27) under the rotor torque: the
+    angular acceleration, which is Euler's equations (4.27) under the rotor torque: the
     same p', q' that either plant's rigid body then follows.
     """
     u, v, w, p, q, r = body

@@ -22,7 +22,7 @@ def gravity_body(params: Params, phi: float, theta: float) -> tuple[float, float
 def angular_acceleration(
     params: Params, p: float, q: float, r: float, L: float, M: float, N: float
 ) -> tuple[float, float, float]:
-    """Euler's equations for principal axes (4.26)-(4.28): (p', q', r')."""
+    """Euler's equations for principal axes (4.27): (p', q', r')."""
     return (
         ((params.I_yy - params.I_zz) * q * r + L) / params.I_xx,
         ((params.I_zz - params.I_xx) * p * r + M) / params.I_yy,
@@ -31,7 +31,7 @@ def angular_acceleration(
 
 
 def euler_rates(phi: float, theta: float, p: float, q: float, r: float) -> tuple[float, float, float]:
-    """(phi', theta', psi') from body rates (4.25); raises at the |theta| = pi/2 singularity."""
+    """(phi', theta', psi') from body rates (4.26); raises at the |theta| = pi/2 singularity."""
     ct = math.cos(theta)
     if abs(ct) < COS_THETA_MIN:
         raise EulerSingularityError(
@@ -48,7 +48,7 @@ def rigid_body_derivatives(
 ) -> tuple[float, ...]:
     """d/dt of (x, y, z, u, v, w, phi, theta, psi, p, q, r) under `force` + gravity and `torque`.
 
-    (4.24) u' = f_x/m - q w + r v (and cyclic), (4.25) Euler rates, (4.26)-(4.28) Euler's
+    (4.25) u' = f_x/m - q w + r v (and cyclic), (4.26) Euler rates, (4.27) Euler's
     equations, and the earth-frame velocity R_sb (u, v, w).
     """
     _, _, _, u, v, w, phi, theta, psi, p, q, r = state12

@@ -71,7 +71,7 @@ def _inflow_map(
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
     t = thrust / two_rho_a
     root = math.hypot(half_vhat2, t)
-    g2 = max(root - half_vhat2, 0.0)  # (6.7): v_i^2, >= 0 up to rounding
+    g2 = max(root - half_vhat2, 0.0)  # (6.2): v_i^2, >= 0 up to rounding
     g = math.sqrt(g2)
     if g == 0.0:
         return thrust, 0.0, 0.0
