@@ -11,10 +11,10 @@ import operator
 import sys
 from pathlib import Path
 
-from .controller import SAMPLE_TIME, HoverController
+from .controller import HoverController
 from .design import DESIGNS
-from .errors import MjheliError, ReplayDivergedError
-from .flight import fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
+from .errors import InputError, MjheliError, ReplayDivergedError
+from .flight import checked_duration, fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
 from .plants import PLANTS, make_plant
 from .recording import record
 from .scenario_table import format_table, run_scenarios
@@ -86,14 +86,12 @@ class _Offsets(argparse.Action):
         setattr(namespace, self.dest, [*offsets, value])
 
 
-def _duration(text: str) -> float:
+def duration_argument(text: str) -> float:
+    """A flight duration for argparse: finite, and a whole number of controller samples."""
     try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"duration must be a number of seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value >= SAMPLE_TIME):
-        raise argparse.ArgumentTypeError(f"duration must be finite and at least one {SAMPLE_TIME} s controller sample, got {text!r}")
-    return value
+        return checked_duration(float(text))
+    except (ValueError, InputError) as error:
+        raise argparse.ArgumentTypeError(f"{text!r}: {error}") from None
 
 
 def _cases(text: str) -> list[int]:
@@ -123,7 +121,7 @@ def _parser() -> argparse.ArgumentParser:
     start.add_argument("--offset", type=_offset, action=_Offsets, metavar="NAME=VALUE",
                        help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")
     fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design")
-    fly.add_argument("--duration", type=_duration, default=20.0, help="seconds to fly (default 20)")
+    fly.add_argument("--duration", type=duration_argument, default=20.0, help="seconds to fly (default 20)")
     viewer = fly.add_argument_group("recording")
     viewer.add_argument("--save", type=Path, default=None, metavar="PATH",
                         help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING})")
@@ -135,7 +133,7 @@ def _parser() -> argparse.ArgumentParser:
     scenarios = commands.add_parser("scenarios", help="fly the ten cases of Table 11.5 and print a table")
     scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both")
     scenarios.add_argument("--design", choices=(*DESIGNS, "both"), default="derived")
-    scenarios.add_argument("--duration", type=_duration, default=30.0, help="seconds per case (default 30)")
+    scenarios.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per case (default 30)")
     scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
     scenarios.add_argument("--json", action="store_true", help="print one JSON object per case and plant")
     return parser

@@ -12,6 +12,7 @@ import numpy as np
 
 from .design import SAMPLE_TIME, ControllerDesign, make_design
 from .params import R50, Params
+from .state import checked_vector
 from .trajectory import MEASUREMENT_NAMES
 
 __all__ = ["SAMPLE_TIME", "HoverController"]
@@ -97,7 +98,7 @@ class HoverController:
         recoveries of Table 11.5 and overshoot once the helicopter is back near hover.
         """
         spec = self.spec
-        y = np.asarray(measurement, dtype=float) - self._operating_outputs
+        y = checked_vector(measurement, MEASUREMENT_NAMES, "measurement") - self._operating_outputs
         y[_PSI] = (y[_PSI] + np.pi) % (2.0 * np.pi) - np.pi  # heading error the short way round
         if spec.starts_from_measurement and not self._started:
             H = spec.plant.H

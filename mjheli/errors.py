@@ -24,7 +24,18 @@ class NonFiniteError(InputError):
 
 
 class DivergenceError(NonFiniteError):
-    """A plant's solution left the finite numbers, or its integrator flagged it as diverging."""
+    """A plant's solution left the finite numbers, or its integrator flagged it as diverging.
+
+    The message leads with one sentence: which plant, when, the worst state entry and what
+    usually causes it; its second line has the full dump. `time` [s], `state` ({name: value} of
+    the last state, which may hold NaN) and `detail` (the dump) are attributes.
+    """
+
+    def __init__(self, message: str, *, time: float | None = None, state: dict | None = None, detail: str = ""):
+        super().__init__(message + (f"\n{detail}" if detail else ""))
+        self.time = time
+        self.state = state or {}
+        self.detail = detail
 
 
 class EulerSingularityError(MjheliError, ValueError):

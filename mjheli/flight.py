@@ -20,7 +20,7 @@ from .trajectory import MEASUREMENT_NAMES, Trajectory
 from .trim import trim
 
 __all__ = [
-    "SCENARIOS", "fly", "in_hover", "initial_state", "largest_velocity_difference", "make_plant", "replay",
+    "SCENARIOS", "checked_duration", "fly", "in_hover", "initial_state", "largest_velocity_difference", "make_plant", "replay",
     "saturation_share", "state_difference", "time_to_hover",
 ]
 
@@ -40,6 +40,16 @@ def initial_state(offsets: dict[str, float], params: Params = R50) -> np.ndarray
     return state
 
 
+def checked_duration(duration: float) -> float:
+    """A flight's duration [s]: finite and a whole number (>= 1) of controller samples."""
+    samples = duration / SAMPLE_TIME if math.isfinite(duration) else math.nan
+    if not (samples >= 1.0 - 1e-9 and abs(samples - round(samples)) <= 1e-9):
+        raise InputError(
+            f"duration must be a whole number of {SAMPLE_TIME} s controller samples (at least one), got {duration!r} s"
+        )
+    return duration
+
+
 def _steps_per_sample(plant: Plant) -> int:
     steps = SAMPLE_TIME / plant.timestep
     if abs(steps - round(steps)) > 1e-9:
@@ -54,10 +64,8 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
     hold the applied input over the next 20 ms of plant steps. The last row's command is not
     flown. Plant errors (`mjheli.errors.MjheliError` subclasses) propagate.
     """
-    if not (math.isfinite(duration) and duration >= SAMPLE_TIME):
-        raise InputError(f"duration must be finite and at least one {SAMPLE_TIME} s sample, got {duration!r}")
+    n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     n_steps = _steps_per_sample(plant)
-    n_rows = round(duration / SAMPLE_TIME) + 1  # whole samples: the flight ends at the nearest one
     plant.reset(initial_state)
     controller.reset()
     states, commanded, applied, estimates = [], [], [], []

@@ -57,7 +57,8 @@ UNITS: dict[str, str] = {
     "u_ped_max": "N",
 }
 
-_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "R", "R_t", "R_CR", "R_CR_P", "c", "I_b", "Omega", "rho")
+_POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "R", "R_t", "R_CR", "R_CR_P", "c", "I_b", "Omega", "rho", "g", "a", "B", "K_MR", "K_CR")
+_NON_NEGATIVE = ("A_Q", "B_Q", "flap_rate_gain")
 # Actuator ranges (Table 9.1): (lower, upper) field names per input, in the order of
 # mjheli.state.INPUT_NAMES.
 LIMIT_FIELDS = (("u_lat_min", "u_lat_max"), ("u_long_min", "u_long_max"), ("u_col_min", "u_col_max"), ("u_ped_min", "u_ped_max"))
@@ -105,14 +106,19 @@ class Params:
     def __post_init__(self) -> None:
         for name in UNITS:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ParameterError(f"field '{name}' must be a number, got {value!r}")
             if not math.isfinite(value):
-                raise ParameterError(f"field '{name}' must be finite, got {value!r}")
+                raise ParameterError(f"field '{name}' must be finite, got {float(value)}")
             object.__setattr__(self, name, float(value))
         for name in _POSITIVE:
             if getattr(self, name) <= 0.0:
-                raise ParameterError(f"field '{name}' must be positive, got {getattr(self, name)!r}")
+                raise ParameterError(f"field '{name}' must be positive, got {getattr(self, name)}")
+        for name in _NON_NEGATIVE:
+            if getattr(self, name) < 0.0:
+                raise ParameterError(f"field '{name}' must not be negative, got {getattr(self, name)}")
+        if not self.B.is_integer():
+            raise ParameterError(f"field 'B' is a number of blades, a whole number, got {self.B}")
         inertia = {"I_xx": self.I_xx, "I_yy": self.I_yy, "I_zz": self.I_zz}
         for name, value in inertia.items():
             others = sum(inertia.values()) - value
@@ -126,7 +132,7 @@ class Params:
                 f"field 'R_CR_P' = {self.R_CR_P} must be below 'R_CR' = {self.R_CR}: the paddles lie inside the flybar"
             )
         if self.l_t <= 0.0:
-            raise ParameterError(f"field 'l_t' must be positive (tail rotor behind the COG), got {self.l_t!r}")
+            raise ParameterError(f"field 'l_t' must be positive (tail rotor behind the COG), got {self.l_t}")
         for lower, upper in LIMIT_FIELDS:
             if not getattr(self, lower) < getattr(self, upper):
                 raise ParameterError(

@@ -23,26 +23,32 @@ to about 1e-3 m/s over a second instead of to rounding (docs/model.md section 13
 README's benchmark gives the cost).
 
 The control callback is process-global. It is installed only while `step` or `forward`
-runs (compiling a model calls it too, on MuJoCo's own scratch data), dispatches by the
-MjData it receives (the bindings pass the caller's own object) so several plants can live
-in one process, chains to any callback that was installed before for other MjData, and is
-restored afterwards. An exception raised inside it propagates out of `mj_step` and so out of
-`step`. Autoreset is disabled: a diverging run raises `DivergenceError` with the time and the
-offending values, and never restarts silently.
+runs, dispatches by the MjData it receives (the bindings pass the caller's own object), chains
+to any callback that was installed before (a user's own) for other MjData, and is restored
+afterwards. MuJoCo's compiler also runs the control callback, on scratch data that no Python
+callback can receive, so `load_model` compiles with none installed; one lock serialises that
+with the plants' steps, so plants can be built and stepped from several threads (their steps
+then take turns). An exception raised inside the callback propagates out of `mj_step` and so out
+of `step`. MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step
+they become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
+disabled: a diverging run raises `DivergenceError` and never restarts silently.
 """
 
 from __future__ import annotations
 
+import collections
 import math
+import threading
+import warnings
 
 import mujoco
 import numpy as np
 
-from .errors import DivergenceError, RotorConvergenceError
+from .errors import RotorConvergenceError
 from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 from .helicopter import rotor_step
 from .params import MODEL_DIR, R50, Params
-from .state import INPUT_NAMES, checked_inputs, checked_state, checked_timestep
+from .state import INPUT_NAMES, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
 
 SCENE = MODEL_DIR / "scene.xml"
 BODY = "r50"
@@ -67,7 +73,13 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    return spec.compile()
+    with _lock:
+        installed = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(None)  # the compiler calls it on scratch data no Python callback can take
+        try:
+            return spec.compile()
+        finally:
+            mujoco.set_mjcb_control(installed)
 
 
 class MujocoPlant:
@@ -125,29 +137,38 @@ class MujocoPlant:
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n physics steps with `inputs` held; returns the new state (a copy).
 
-        Raises `DivergenceError` naming the time and the values when the solution stops being
-        finite or MuJoCo warns (bad qpos/qvel/qacc/ctrl); the plant keeps that state for
-        inspection until `reset`. A rotor solve that fails at such a state is reported the same way.
+        `inputs` must lie within the parameter file's actuator limits. Raises `DivergenceError`
+        naming the time and the worst state entry when the solution stops being finite or MuJoCo
+        warns (bad qpos/qvel/qacc/ctrl); the plant keeps that state for inspection until `reset`.
+        A rotor solve that fails at such a state is reported the same way.
         """
-        self._pilot[:] = checked_inputs(inputs)
+        inputs = checked_inputs(inputs, self.params.input_limits)
+        count = checked_step_count(n)
         m, d = self.model, self.data
-        with _Installed(self):
-            for _ in range(int(n)):
+        with _lock, _Installed(self):
+            self._pilot[:] = inputs
+            for _ in range(count):
                 self._run(mujoco.mj_step, m, d)
         return self.state
 
     def forward(self, inputs) -> None:
         """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
-        self._pilot[:] = checked_inputs(inputs)
-        with _Installed(self):
+        inputs = checked_inputs(inputs)
+        with _lock, _Installed(self):
+            self._pilot[:] = inputs
             self._run(mujoco.mj_forward, self.model, self.data)
 
     def _run(self, function, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         """One MuJoCo call, then the divergence check; a rotor that fails to converge is a divergence."""
+        global _collecting
+        _messages.clear()
+        _collecting = True
         try:
             function(m, d)
         except RotorConvergenceError as error:  # the rotor met an absurd stage state
             self._check(cause=f"rotor model: {error}")
+        finally:
+            _collecting = False
         self._check()
 
     def _apply_rotor(self) -> None:
@@ -170,15 +191,16 @@ class MujocoPlant:
             f"{mujoco.mjtWarning(i).name} (index {self.data.warning[i].lastinfo})"
             for i in np.flatnonzero(self._warnings)
         ]
-        raise DivergenceError(
-            f"MuJoCo plant diverged at t = {self.data.time:.4f} s"
-            + (f"; MuJoCo warnings: {', '.join(warned)}" if warned else "")
-            + (f"; {cause}" if cause else "")
-            + f"; qpos = {self._qpos.tolist()}, qvel = {self._qvel.tolist()}, act = {self._act.tolist()}"
-        )
+        causes = [*(["MuJoCo warnings: " + ", ".join(warned)] if warned else []), *([cause] if cause else [])]
+        detail = f"qpos = {self._qpos.tolist()}, qvel = {self._qvel.tolist()}, act = {self._act.tolist()}"
+        if _messages:
+            detail += "; MuJoCo said: " + " | ".join(_messages)
+        raise divergence(self.name, self.data.time, self.state, cause="; ".join(causes), detail=detail)
 
 
-# The control callback is process-global: plants register their MjData while they step.
+# The control callback is process-global: plants register their MjData while they step, under
+# `_lock`, which `load_model` also holds while it compiles with no callback installed.
+_lock = threading.RLock()
 _active: dict[int, MujocoPlant] = {}
 _previous = None  # the callback installed before ours, for other MjData
 
@@ -213,3 +235,22 @@ class _Installed:
         if _active.pop(id(self.plant.data), None) is not None and not _active:
             mujoco.set_mjcb_control(_previous)
             _previous = None
+
+
+# MuJoCo's warnings: kept for the step's DivergenceError while a plant steps, otherwise a Python
+# warning; either way no console line and no MUJOCO_LOG.TXT in the working directory.
+_messages: collections.deque[str] = collections.deque(maxlen=8)
+_collecting = False  # True while a plant's MuJoCo call runs (under _lock)
+_user_warning = mujoco.get_mju_user_warning()
+
+
+def _mujoco_warning(message: str) -> None:
+    if _collecting:
+        _messages.append(message.strip())
+    elif _user_warning is not None:
+        _user_warning(message)
+    else:
+        warnings.warn(f"MuJoCo: {message.strip()}", RuntimeWarning, stacklevel=2)
+
+
+mujoco.set_mju_user_warning(_mujoco_warning)

@@ -6,11 +6,16 @@ import math
 
 import numpy as np
 
-from .errors import DivergenceError, RotorConvergenceError
+from .errors import EulerSingularityError, RotorConvergenceError
 from .helicopter import rotor_step
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
-from .state import STATE_NAMES, checked_inputs, checked_state, checked_timestep
+from .state import THETA, P, R, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
+
+# The Euler angles turn by h |omega| / |cos theta| per step near the 3-2-1 singularity. Measured
+# against the quaternion plant (tests/test_faults.py): up to 0.008 rad a step the two plants
+# agree to 1e-11 (the cross-model tests' tolerance), at 0.014 only to 2e-11, and at 0.08 to 4e-9.
+MAX_EULER_TURN_PER_STEP = 0.01  # rad
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -59,13 +64,16 @@ class ReferenceModel:
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n RK4 steps with `inputs` held; returns the new state (a copy).
 
-        Raises `DivergenceError` naming the time and the entries if the solution leaves the
-        finite numbers; the model then keeps the last finite state.
+        `inputs` must lie within the parameter file's actuator limits. Raises `DivergenceError`
+        naming the time and the worst entry if the solution leaves the finite numbers, and
+        `EulerSingularityError` when a step would turn the Euler angles by more than
+        `MAX_EULER_TURN_PER_STEP` (too close to theta = +-pi/2 for its rate); the model then
+        keeps the last good state.
         """
-        u = checked_inputs(inputs).tolist()
+        u = checked_inputs(inputs, self.params.input_limits).tolist()
         h = self.timestep
         f = self._derivatives
-        for _ in range(int(n)):
+        for _ in range(checked_step_count(n)):
             s = self._state.tolist()
             try:
                 k1 = f(s, u)
@@ -73,11 +81,18 @@ class ReferenceModel:
                 k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
                 k4 = f([a + h * b for a, b in zip(s, k3)], u)
             except (OverflowError, RotorConvergenceError) as error:  # an absurd stage state
-                raise DivergenceError(f"reference model diverged at t = {self._time:.4f} s: {error}") from error
+                raise divergence(self.name, self._time, s, cause=str(error)) from error
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             if not all(map(math.isfinite, s)):
-                bad = ", ".join(f"{STATE_NAMES[i]}={s[i]}" for i in range(16) if not math.isfinite(s[i]))
-                raise DivergenceError(f"reference model diverged at t = {self._time + h:.4f} s: {bad}")
+                raise divergence(self.name, self._time + h, s)
+            turn = h * math.sqrt(s[P] ** 2 + s[P + 1] ** 2 + s[R] ** 2) / abs(math.cos(s[THETA]))
+            if turn > MAX_EULER_TURN_PER_STEP:
+                raise EulerSingularityError(
+                    f"the reference model reached theta = {s[THETA]:.6f} rad at t = {self._time + h:.4f} s, too close to "
+                    f"the 3-2-1 Euler singularity for its rates: a step turns the Euler angles by {turn:.3g} rad "
+                    f"(limit {MAX_EULER_TURN_PER_STEP}), beyond which it no longer matches the quaternion plant; "
+                    "fly this on the MuJoCo plant"
+                )
             self._state = np.array(s)
             self._time += h
         return self._state.copy()

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .errors import InputError, NonFiniteError
+from .errors import DivergenceError, InputError, NonFiniteError
 
 STATE_NAMES = (
     "x", "y", "z",  # EF position [m], z down
@@ -30,7 +30,10 @@ CONTROL_ROTOR = slice(BETA_CR1S, BETA_CR1C_DOT + 1)
 
 def checked_vector(values, names: tuple[str, ...], what: str) -> np.ndarray:
     """`values` as a float vector of len(names), or an error naming the wrong entries."""
-    vector = np.array(values, dtype=float)
+    try:
+        vector = np.array(values, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InputError(f"{what} must be {len(names)} numbers {names}, got {values!r} ({error})") from None
     if vector.shape != (len(names),):
         raise InputError(f"{what} must have {len(names)} entries {names}, got shape {vector.shape}")
     bad = ~np.isfinite(vector)
@@ -44,8 +47,47 @@ def checked_state(state) -> np.ndarray:
     return checked_vector(state, STATE_NAMES, "state")
 
 
-def checked_inputs(inputs) -> np.ndarray:
-    return checked_vector(inputs, INPUT_NAMES, "inputs")
+def checked_inputs(inputs, limits: np.ndarray | None = None) -> np.ndarray:
+    """The four inputs as a vector; with `limits` (4, 2), an input outside its actuator range is
+    refused with its name, value and range (clip first with a controller's `saturate` if that
+    is what you want)."""
+    vector = checked_vector(inputs, INPUT_NAMES, "inputs")
+    if limits is not None:
+        outside = (vector < limits[:, 0]) | (vector > limits[:, 1])
+        if outside.any():
+            entries = ", ".join(
+                f"{INPUT_NAMES[i]} = {vector[i]:.6g} outside [{limits[i, 0]:g}, {limits[i, 1]:g}]" for i in np.flatnonzero(outside)
+            )
+            raise InputError(f"inputs beyond the actuator limits of the parameter file: {entries}")
+    return vector
+
+
+_UNITS = {"u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s"}
+
+
+def divergence(plant: str, time: float, state, cause: str = "", detail: str = "") -> DivergenceError:
+    """The `DivergenceError` of a plant that diverged at `time` with (16,) `state`: one sentence
+    naming the worst entry (non-finite first, else the largest velocity, rate or flybar state),
+    then `detail`."""
+    values = dict(zip(STATE_NAMES, np.asarray(state, dtype=float).tolist()))
+    candidates = {name: value for name, value in values.items() if name not in ("x", "y", "z")}
+    bad = [name for name, value in candidates.items() if not math.isfinite(value)]
+    worst = bad[0] if bad else max(candidates, key=lambda name: abs(candidates[name]))
+    unit = _UNITS.get(worst, "rad" if not worst.endswith("_dot") else "rad/s")
+    message = (
+        f"the {plant} plant diverged at t = {time:.4f} s: {worst} = {candidates[worst]:.3g} {unit}"
+        + (f" ({cause})" if cause else "")
+        + ". This usually means a start far outside the model's range (speeds of hundreds of m/s) or a"
+        " controller that lost the aircraft; try a smaller offset or another design."
+    )
+    return DivergenceError(message, time=time, state=values, detail=detail)
+
+
+def checked_step_count(n) -> int:
+    """A number of physics steps: a whole number >= 1 (an int, or a float or numpy integer that is one)."""
+    if isinstance(n, bool) or not isinstance(n, (int, float, np.integer, np.floating)) or not float(n).is_integer() or n < 1:
+        raise InputError(f"the number of steps n must be a whole number >= 1, got {n!r}")
+    return int(n)
 
 
 def checked_timestep(timestep) -> float:

@@ -48,5 +48,12 @@ def trim(params: Params = R50, *, tolerance: float = 1e-12) -> TrimResult:
     state, inputs = assemble(solution.x)
     worst = float(np.max(np.abs(residual(solution.x))))
     if not worst < tolerance:
-        raise TrimError(f"hover trim did not converge: largest derivative {worst:.3g} (inputs {dict(zip(INPUT_NAMES, inputs))})")
+        values = ", ".join(f"{name} = {value:.6g}" for name, value in zip(INPUT_NAMES, inputs))
+        raise TrimError(f"hover trim did not converge: largest derivative {worst:.3g} ({values})")
+    for name, value, (lower, upper) in zip(INPUT_NAMES, inputs, params.input_limits):
+        if not lower <= value <= upper:
+            raise TrimError(
+                f"this helicopter cannot hover: trim needs {name} = {value:.6g}, outside its actuator range "
+                f"[{lower:g}, {upper:g}] (check the mass, air density and rotor parameters of the file)"
+            )
     return TrimResult(inputs=inputs, state=state, residual=worst)

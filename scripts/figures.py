@@ -11,10 +11,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mjheli.cli import duration_argument
 from mjheli.controller import HoverController
 from mjheli.design import DESIGNS
 from mjheli.errors import MjheliError
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant
+from mjheli.flight import SCENARIOS, checked_duration, fly, initial_state, make_plant
+from mjheli.plants import PLANTS
 from mjheli.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
 
 PANELS = {  # file suffix -> (title, [(label, column getter)], unit)
@@ -27,6 +29,7 @@ PANELS = {  # file suffix -> (title, [(label, column getter)], unit)
 
 def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "mujoco") -> list[Path]:
     """Fly each case with both designs on `plant` and write the four figures; returns the paths."""
+    checked_duration(duration)  # before any figure is written
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,8 +72,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out_dir", type=Path)
     parser.add_argument("--cases", type=int, nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
-    parser.add_argument("--duration", type=float, default=30.0)
-    parser.add_argument("--plant", choices=("mujoco", "reference"), default="mujoco")
+    parser.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
+    parser.add_argument("--plant", choices=tuple(PLANTS), default="mujoco")
     args = parser.parse_args(argv)
     for path in run(args.out_dir, args.cases, args.duration, args.plant):
         print(path)

@@ -188,7 +188,7 @@ def test_flies_through_theta_pi_over_2_where_euler_angles_are_singular():
 
 
 def test_absurd_inputs_raise_a_clear_error_and_never_reset():
-    plant = MujocoPlant()
+    plant = MujocoPlant(R50.replace(u_col_max=1e5))  # limits wide enough to fly the absurd input
     plant.reset(HOVER.state)
     with pytest.raises(DivergenceError, match=r"diverged at t = 0\.\d+ s.*MuJoCo warnings"):
         plant.step([0.0, 0.0, 1e4, 0.0], 100)
