@@ -166,7 +166,7 @@ class MujocoPlant:
         try:
             function(m, d)
         except RotorConvergenceError as error:  # the rotor met an absurd stage state
-            self._check(cause=f"rotor model: {error}")
+            self._check(cause="the rotor model met an impossible state within the step", rotor_error=str(error))
         finally:
             _collecting = False
         self._check()
@@ -181,7 +181,7 @@ class MujocoPlant:
         self._xfrc[:] = (*rotate(R, *flip_yz(*step.rotor.force)), *rotate(R, *flip_yz(*step.rotor.torque)))
         self._rates[:] = step.control_rotor_rates
 
-    def _check(self, cause: str | None = None) -> None:
+    def _check(self, cause: str | None = None, rotor_error: str = "") -> None:
         """Raise `DivergenceError` if MuJoCo warned, the state is not finite, or `cause` says why
         (then always)."""
         finite = math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._act.tolist()))
@@ -195,6 +195,8 @@ class MujocoPlant:
         detail = f"qpos = {self._qpos.tolist()}, qvel = {self._qvel.tolist()}, act = {self._act.tolist()}"
         if _messages:
             detail += "; MuJoCo said: " + " | ".join(_messages)
+        if rotor_error:
+            detail += f"; {rotor_error}"
         raise divergence(self.name, self.data.time, self.state, cause="; ".join(causes), detail=detail)
 
 

@@ -10,12 +10,15 @@ from .errors import EulerSingularityError, RotorConvergenceError
 from .helicopter import rotor_step
 from .params import R50, Params
 from .rigid_body import rigid_body_derivatives
-from .state import THETA, P, R, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
+from .state import THETA, P, Q, R, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
 
-# The Euler angles turn by h |omega| / |cos theta| per step near the 3-2-1 singularity. Measured
-# against the quaternion plant (tests/test_faults.py): up to 0.008 rad a step the two plants
-# agree to 1e-11 (the cross-model tests' tolerance), at 0.014 only to 2e-11, and at 0.08 to 4e-9.
-MAX_EULER_TURN_PER_STEP = 0.01  # rad
+# Near the 3-2-1 singularity the Euler rates are the body rate times up to 1/|cos theta|: a step
+# turns the angles by about h |omega| / |cos theta|, of which h |omega| (1/|cos theta| - 1) is the
+# singularity's excess. Measured against the quaternion plant (tests/test_faults.py), tumbling at
+# 0.5-2 rad/s through theta = pi/2: they agree to 1e-11 (the cross-model tests' tolerance) while
+# the excess stays below 0.01 rad a step, and part beyond it (2e-11 at 0.014, 4e-9 at 0.08).
+MAX_EULER_TURN_PER_STEP = 0.01  # rad, the excess turn per step
+
 
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -81,16 +84,17 @@ class ReferenceModel:
                 k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
                 k4 = f([a + h * b for a, b in zip(s, k3)], u)
             except (OverflowError, RotorConvergenceError) as error:  # an absurd stage state
-                raise divergence(self.name, self._time, s, cause=str(error)) from error
+                cause = "the rotor model met an impossible state within the step"
+                raise divergence(self.name, self._time, s, cause=cause, detail=str(error)) from error
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
             if not all(map(math.isfinite, s)):
                 raise divergence(self.name, self._time + h, s)
-            turn = h * math.sqrt(s[P] ** 2 + s[P + 1] ** 2 + s[R] ** 2) / abs(math.cos(s[THETA]))
+            turn = h * math.sqrt(s[P] ** 2 + s[Q] ** 2 + s[R] ** 2) * (1.0 / abs(math.cos(s[THETA])) - 1.0)
             if turn > MAX_EULER_TURN_PER_STEP:
                 raise EulerSingularityError(
                     f"the reference model reached theta = {s[THETA]:.6f} rad at t = {self._time + h:.4f} s, too close to "
-                    f"the 3-2-1 Euler singularity for its rates: a step turns the Euler angles by {turn:.3g} rad "
-                    f"(limit {MAX_EULER_TURN_PER_STEP}), beyond which it no longer matches the quaternion plant; "
+                    f"the 3-2-1 Euler singularity for its rates: a step turns the Euler angles {turn:.3g} rad more than the "
+                    f"body (limit {MAX_EULER_TURN_PER_STEP}), beyond which it no longer matches the quaternion plant; "
                     "fly this on the MuJoCo plant"
                 )
             self._state = np.array(s)

@@ -77,8 +77,7 @@ def divergence(plant: str, time: float, state, cause: str = "", detail: str = ""
     message = (
         f"the {plant} plant diverged at t = {time:.4f} s: {worst} = {candidates[worst]:.3g} {unit}"
         + (f" ({cause})" if cause else "")
-        + ". This usually means a start far outside the model's range (speeds of hundreds of m/s) or a"
-        " controller that lost the aircraft; try a smaller offset or another design."
+        + ". This usually means a start or input far outside the model's range, or a controller that lost the aircraft."
     )
     return DivergenceError(message, time=time, state=values, detail=detail)
 
