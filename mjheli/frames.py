@@ -5,8 +5,9 @@ Report frames: earth/spatial frame NED (z down), body frame FRD, 3-2-1 Euler ang
 180 deg about x (x, -y, -z) and its body frame is FLU; both turns are the same matrix
 ``T = diag(1, -1, -1)``, so ``R_mj = T R_sb T`` and vectors map by negating y and z.
 
-Rotation matrices are tuples of 9 floats in row-major order: this module sits on the
-per-step path, where scalar `math` beats numpy on 3-vectors by an order of magnitude.
+Rotation matrices are tuples of 9 floats in row-major order. The functions are compiled
+kernels (`mjheli.compiled`): the plants' kernels call them on the per-step path, and Python
+callers get the same code.
 """
 
 from __future__ import annotations
@@ -15,7 +16,10 @@ import math
 
 import numpy as np
 
+from .compiled import kernel
 
+
+@kernel
 def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
     """R_sb(phi, theta, psi): body FRD vector -> earth NED vector (4.8), row-major."""
     cf, sf = math.cos(phi), math.sin(phi)
@@ -28,6 +32,7 @@ def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
     )
 
 
+@kernel
 def rotate(matrix: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
     """matrix @ (x, y, z) for a row-major 3x3 tuple."""
     m = matrix
@@ -47,6 +52,7 @@ def matrix_to_euler(matrix) -> tuple[float, float, float]:
     return phi, theta, psi
 
 
+@kernel
 def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of R_sb: body FRD -> earth NED."""
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)
@@ -60,6 +66,7 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     )
 
 
+@kernel
 def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
     """(phi, theta, psi) of a unit quaternion (w, x, y, z) of R_sb."""
     phi = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
@@ -68,6 +75,7 @@ def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[flo
     return phi, theta, psi
 
 
+@kernel
 def quaternion_ned_to_mujoco(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
     """Quaternion of T R T for the 180 deg turn T about x: FRD->NED becomes FLU->MuJoCo world.
 
@@ -75,6 +83,7 @@ def quaternion_ned_to_mujoco(qw: float, qx: float, qy: float, qz: float) -> tupl
     return qw, qx, -qy, -qz
 
 
+@kernel
 def flip_yz(x: float, y: float, z: float) -> tuple[float, float, float]:
     """A vector between NED and MuJoCo's world, or between FRD and FLU: negate y and z."""
     return x, -y, -z

@@ -8,9 +8,28 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .compiled import kernel
+from .errors import RotorConvergenceError
 from .params import Params
-from .rigid_body import angular_acceleration
-from .rotor import RotorOutput, control_rotor_derivatives, evaluate_rotor
+from .rigid_body import euler_equations
+from .rotor import MainRotor, RotorOutput, control_rotor_rates, rotor
+
+
+@kernel
+def rotor_and_flybar(pv, u, v, w, p, q, r, s, c, s_dot, c_dot, u_lat, u_long, u_col, u_ped):
+    """Rotor wrench and control-rotor derivatives at one instant, FRD.
+
+    Returns (f_x, f_y, f_z, L, M, N, d/dt of the four control-rotor states, converged, and the
+    rotor's T, v_i, beta_1s, beta_1c, A_MR, B_MR, T_TR, Q). The control rotor feels the body's
+    angular acceleration, Euler's equations (4.27) under the rotor torque: the same p', q' that
+    either plant's rigid body then follows.
+    """
+    f_x, f_y, f_z, L, M, N, T, v_i, b1s, b1c, A_MR, B_MR, t_tr, q_drag, converged = rotor(
+        pv, u, v, w, p, q, s, c, u_lat, u_long, u_col, u_ped
+    )
+    p_dot, q_dot, _ = euler_equations(pv, p, q, r, L, M, N)
+    ds, dc, ds_dot, dc_dot = control_rotor_rates(pv, s, c, s_dot, c_dot, u_lat, u_long, p, q, p_dot, q_dot)
+    return f_x, f_y, f_z, L, M, N, ds, dc, ds_dot, dc_dot, converged, T, v_i, b1s, b1c, A_MR, B_MR, t_tr, q_drag
 
 
 class RotorStep(NamedTuple):
@@ -19,23 +38,10 @@ class RotorStep(NamedTuple):
 
 
 def rotor_step(params: Params, body, control_rotor, inputs) -> RotorStep:
-    """Rotor wrench and control-rotor derivatives at one instant.
-
-    body = (u, v, w, p, q, r) in FRD; control_rotor = (beta_CR1s, beta_CR1c, beta_CR1s_dot,
-    beta_CR1c_dot); inputs = (u_lat, u_long, u_col, u_ped). The control rotor feels the body's
-    angular acceleration, which is Euler's equations (4.27) under the rotor torque: the
-    same p', q' that either plant's rigid body then follows.
-    """
-    u, v, w, p, q, r = body
-    s, c, s_dot, c_dot = control_rotor
-    u_lat, u_long, u_col, u_ped = inputs
-    out = evaluate_rotor(
-        params, u=u, v=v, w=w, p=p, q=q, beta_CR1s=s, beta_CR1c=c,
-        u_lat=u_lat, u_long=u_long, u_col=u_col, u_ped=u_ped,
-    )
-    p_dot, q_dot, _ = angular_acceleration(params, p, q, r, *out.torque)
-    rates = control_rotor_derivatives(
-        params, beta_CR1s=s, beta_CR1c=c, beta_CR1s_dot=s_dot, beta_CR1c_dot=c_dot,
-        A_SP=u_lat, B_SP=u_long, p=p, q=q, p_dot=p_dot, q_dot=q_dot,
-    )
-    return RotorStep(out, rates)
+    """`rotor_and_flybar` for Python callers: body = (u, v, w, p, q, r) in FRD; control_rotor =
+    (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot); inputs = (u_lat, u_long, u_col, u_ped)."""
+    out = rotor_and_flybar(params.vector, *map(float, body), *map(float, control_rotor), *map(float, inputs))
+    if not out[10]:
+        raise RotorConvergenceError(f"thrust/inflow/flapping did not converge at body {tuple(body)}, inputs {tuple(inputs)}")
+    rotor_output = RotorOutput(out[0:3], out[3:6], MainRotor(*out[11:15]), *out[15:19])
+    return RotorStep(rotor_output, out[6:10])

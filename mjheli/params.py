@@ -172,9 +172,22 @@ class Params:
         limits.flags.writeable = False
         return limits
 
+    @functools.cached_property
+    def vector(self) -> np.ndarray:
+        """The fields and derived values as one read-only float64 array, laid out by
+        `PARAM_INDEX`: what the compiled kernels take, so another file needs no recompilation."""
+        vector = np.array([getattr(self, name) for name in VECTOR_FIELDS], dtype=np.float64)
+        vector.flags.writeable = False
+        return vector
+
     def replace(self, **changes: float) -> Params:
         """A copy with some fields changed, validated like any other parameter set."""
         return dataclasses.replace(self, **changes)
+
+
+# The layout of `Params.vector`: the file's fields, then the derived values the kernels use.
+VECTOR_FIELDS = (*UNITS, "A", "gamma_e", "thrust_constant")
+PARAM_INDEX = {name: index for index, name in enumerate(VECTOR_FIELDS)}
 
 
 def load_params(path: str | Path) -> Params:

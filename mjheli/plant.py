@@ -1,36 +1,32 @@
 """The MuJoCo plant: the R-50 as one free rigid body in MuJoCo, flown by the shared rotor model.
 
-MuJoCo integrates the rigid body (quaternion free joint, gravity); `mjheli.helicopter.rotor_step`
-supplies the rotor forces and moments and the control-rotor derivatives, exactly as for the
-reference model, so the two plants differ only in how the rigid body is integrated.
+MuJoCo integrates the rigid body (quaternion free joint, gravity); the rotor kernels supply the
+rotor forces and moments and the control-rotor derivatives, exactly as for the reference model,
+so the two plants differ only in how the rigid body is integrated.
 
 Frames (docs/model.md section 1, `mjheli.frames`): MuJoCo's world is the NED earth frame turned
 180 deg about x and its body frame is FLU; the free joint's linear qvel is the world-frame
 velocity, its angular qvel the body-frame rate. The state is converted at this boundary only.
 
 How a step runs. MuJoCo's RK4 calls the control callback inside the forward pass of each of
-its four stages, before `xfrc_applied` is used. The callback evaluates the rotor on that
-stage's state and writes (i) the wrench, rotated into the world frame, to
-``xfrc_applied[r50]`` (world force and torque at the COM) and (ii) the four control-rotor
-derivatives to ``ctrl[4:8]``. The control-rotor states are the activations of four
-integrator actuators (act' = ctrl, no force, models/r50.xml), so the same RK4 advances them
-together with the body: the rotor is evaluated at every stage, as in `ReferenceModel`. The
-pilot inputs sit in ``ctrl[0:4]`` (zero-gain actuators), where the callback reads them.
+its four stages, before `xfrc_applied` is used. The callback runs `mujoco_stage` on that
+stage's state: it writes the wrench, rotated into the world frame, to ``xfrc_applied[r50]``
+(world force and torque at the COM) and the four control-rotor derivatives to ``ctrl[4:8]``.
+The control-rotor states are the activations of four integrator actuators (act' = ctrl, no
+force, models/r50.xml), so the same RK4 advances them together with the body: the rotor is
+evaluated at every stage, as in `ReferenceModel`. The pilot inputs sit in ``ctrl[0:4]``.
 
-Why RK4 with the rotor at every stage: an integrator that evaluates the rotor once a step
-(Euler, implicitfast) is first order in the rotor forces, and the two plants then agree only
-to about 1e-3 m/s over a second instead of to rounding (docs/model.md section 13; the
-README's benchmark gives the cost).
+Two callbacks run the same kernel. The native one (`mjheli.native`) is C code found through
+the MjData's `userdata`; it stays installed, needs no Python and so lets models be compiled and
+plants stepped from any thread; a step of n physics steps is one `mj_step(nstep=n)`. Where it
+is not available (NUMBA_DISABLE_JIT, a failed start-up check) or a user has installed a control
+callback of their own, the Python callback is installed for the duration of each step; it
+dispatches by MjData and chains to the user's callback for other data. MuJoCo's compiler also
+runs the control callback, on scratch data that no Python callback can receive, so
+`load_model` compiles with a Python callback removed, under the lock that its steps hold.
 
-The control callback is process-global. It is installed only while `step` or `forward`
-runs, dispatches by the MjData it receives (the bindings pass the caller's own object), chains
-to any callback that was installed before (a user's own) for other MjData, and is restored
-afterwards. MuJoCo's compiler also runs the control callback, on scratch data that no Python
-callback can receive, so `load_model` compiles with none installed; one lock serialises that
-with the plants' steps, so plants can be built and stepped from several threads (their steps
-then take turns). An exception raised inside the callback propagates out of `mj_step` and so out
-of `step`. MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step
-they become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
+MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step they
+become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
 disabled: a diverging run raises `DivergenceError` and never restarts silently.
 """
 
@@ -44,9 +40,11 @@ import warnings
 import mujoco
 import numpy as np
 
+from . import native
+from .compiled import OK, ROTOR_DID_NOT_CONVERGE
 from .errors import RotorConvergenceError
 from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
-from .helicopter import rotor_step
+from .mujoco_rotor import mujoco_stage
 from .params import MODEL_DIR, R50, Params
 from .state import INPUT_NAMES, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
 
@@ -72,14 +70,18 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.nuserdata = native.USERDATA_SIZE
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
     with _lock:
         installed = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(None)  # the compiler calls it on scratch data no Python callback can take
+        python_callback = installed is not None and installed is not _native_pointer()
+        if python_callback:
+            mujoco.set_mjcb_control(None)  # the compiler calls it on scratch data no Python callback can take
         try:
             return spec.compile()
         finally:
-            mujoco.set_mjcb_control(installed)
+            if python_callback:
+                mujoco.set_mjcb_control(installed)
 
 
 class MujocoPlant:
@@ -107,6 +109,8 @@ class MujocoPlant:
         self._pilot, self._rates = d.ctrl[PILOT_INPUTS], d.ctrl[CONTROL_ROTOR_RATES]
         self._warnings = d.warning.number
         self._matrix = np.zeros(9)
+        self._block = native.block_for(params.vector, body, rotor)  # what the native callback reads
+        self._tag = np.array(native.tag(self._block))  # written before each call: resets clear userdata
         self.reset(np.zeros(16))
 
     @property
@@ -116,13 +120,17 @@ class MujocoPlant:
     @property
     def state(self) -> np.ndarray:
         """The 16-vector of `mjheli.state` (a copy): NED position, FRD velocity, Euler, rates."""
-        qpos = self._qpos.tolist()
-        vx, vy, vz, wx, wy, wz = self._qvel.tolist()
-        mujoco.mju_quat2Mat(self._matrix, self._qpos[3:7])  # FLU -> MuJoCo world
+        return self._state_of(self._qpos, self._qvel, self._act)
+
+    def _state_of(self, qpos, qvel, act) -> np.ndarray:
+        """The 16-vector of MuJoCo's qpos (7), qvel (6) and act (4) of this body."""
+        qpos = np.asarray(qpos, dtype=float)
+        vx, vy, vz, wx, wy, wz = np.asarray(qvel, dtype=float).tolist()
+        mujoco.mju_quat2Mat(self._matrix, qpos[3:7])  # FLU -> MuJoCo world
         m = self._matrix.tolist()
         u, v, w = flip_yz(*rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), vx, vy, vz))
-        euler = quaternion_to_euler(*quaternion_ned_to_mujoco(*qpos[3:7]))
-        return np.array([*flip_yz(*qpos[0:3]), u, v, w, *euler, *flip_yz(wx, wy, wz), *self._act.tolist()])
+        euler = quaternion_to_euler(*quaternion_ned_to_mujoco(*qpos[3:7].tolist()))
+        return np.array([*flip_yz(*qpos[0:3].tolist()), u, v, w, *euler, *flip_yz(wx, wy, wz), *np.asarray(act).tolist()])
 
     def reset(self, state) -> None:
         """Start from a 16-vector state at time 0, inputs zero."""
@@ -145,41 +153,79 @@ class MujocoPlant:
         inputs = checked_inputs(inputs, self.params.input_limits)
         count = checked_step_count(n)
         m, d = self.model, self.data
-        with _lock, _Installed(self):
+        if _native_installed():
             self._pilot[:] = inputs
-            for _ in range(count):
-                self._run(mujoco.mj_step, m, d)
+            d.userdata[:] = self._tag
+            self._block[native.STATUS] = OK
+            _local.messages.clear()
+            _local.collecting = True
+            try:
+                mujoco.mj_step(m, d, count)
+            finally:
+                _local.collecting = False
+            self._check_native()
+        else:
+            with _lock, _Installed(self):
+                self._pilot[:] = inputs
+                for _ in range(count):
+                    self._run(mujoco.mj_step, m, d)
         return self.state
 
     def forward(self, inputs) -> None:
         """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
         inputs = checked_inputs(inputs)
-        with _lock, _Installed(self):
+        if _native_installed():
             self._pilot[:] = inputs
-            self._run(mujoco.mj_forward, self.model, self.data)
+            self.data.userdata[:] = self._tag
+            self._block[native.STATUS] = OK
+            mujoco.mj_forward(self.model, self.data)
+            self._check_native()
+        else:
+            with _lock, _Installed(self):
+                self._pilot[:] = inputs
+                self._run(mujoco.mj_forward, self.model, self.data)
 
     def _run(self, function, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         """One MuJoCo call, then the divergence check; a rotor that fails to converge is a divergence."""
-        global _collecting
-        _messages.clear()
-        _collecting = True
+        _local.messages.clear()
+        _local.collecting = True
         try:
             function(m, d)
         except RotorConvergenceError as error:  # the rotor met an absurd stage state
             self._check(cause="the rotor model met an impossible state within the step", rotor_error=str(error))
         finally:
-            _collecting = False
+            _local.collecting = False
         self._check()
+
+    def _warned(self) -> list[str]:
+        """MuJoCo's warnings of this data so far, as one cause, or none."""
+        warned = [f"{mujoco.mjtWarning(i).name} (index {self.data.warning[i].lastinfo})" for i in np.flatnonzero(self._warnings)]
+        return ["MuJoCo warnings: " + ", ".join(warned)] if warned else []
+
+    def _check_native(self) -> None:
+        """After an mj_step under the native callback: the first failure it recorded, if any,
+        named at its own time and stage state, else the usual check."""
+        block = self._block
+        status = block[native.STATUS]
+        if status == OK:
+            self._check()
+            return
+        cause = (
+            "the rotor model met an impossible state within the step"
+            if status == ROTOR_DID_NOT_CONVERGE
+            else "the state stopped being finite"
+        )
+        cause = "; ".join([cause, *self._warned()])
+        state = self._state_of(block[native.QPOS], block[native.QVEL], block[native.ACT])
+        detail = f"stage qpos = {block[native.QPOS].tolist()}, qvel = {block[native.QVEL].tolist()}, act = {block[native.ACT].tolist()}"
+        if _local.messages:
+            detail += "; MuJoCo said: " + " | ".join(_local.messages)
+        raise divergence(self.name, float(block[native.TIME]), state, cause=cause, detail=detail)
 
     def _apply_rotor(self) -> None:
         """The control callback: rotor wrench and control-rotor rates at this integrator stage."""
-        R = self._xmat.tolist()  # FLU -> MuJoCo world at this stage's qpos
-        vx, vy, vz, wx, wy, wz = self._qvel.tolist()
-        u, v, w = flip_yz(*rotate((R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8]), vx, vy, vz))
-        p, q, r = flip_yz(wx, wy, wz)
-        step = rotor_step(self.params, (u, v, w, p, q, r), self._act.tolist(), self._pilot.tolist())
-        self._xfrc[:] = (*rotate(R, *flip_yz(*step.rotor.force)), *rotate(R, *flip_yz(*step.rotor.torque)))
-        self._rates[:] = step.control_rotor_rates
+        if not mujoco_stage(self.params.vector, self._qvel, self._xmat, self._act, self._pilot, self._xfrc, self._rates):
+            raise RotorConvergenceError(f"thrust/inflow/flapping did not converge at qvel {self._qvel.tolist()}")
 
     def _check(self, cause: str | None = None, rotor_error: str = "") -> None:
         """Raise `DivergenceError` if MuJoCo warned, the state is not finite, or `cause` says why
@@ -187,14 +233,10 @@ class MujocoPlant:
         finite = math.isfinite(sum(self._qpos.tolist()) + sum(self._qvel.tolist()) + sum(self._act.tolist()))
         if finite and not self._warnings.any() and cause is None:
             return
-        warned = [
-            f"{mujoco.mjtWarning(i).name} (index {self.data.warning[i].lastinfo})"
-            for i in np.flatnonzero(self._warnings)
-        ]
-        causes = [*(["MuJoCo warnings: " + ", ".join(warned)] if warned else []), *([cause] if cause else [])]
+        causes = [*self._warned(), *([cause] if cause else [])]
         detail = f"qpos = {self._qpos.tolist()}, qvel = {self._qvel.tolist()}, act = {self._act.tolist()}"
-        if _messages:
-            detail += "; MuJoCo said: " + " | ".join(_messages)
+        if _local.messages:
+            detail += "; MuJoCo said: " + " | ".join(_local.messages)
         if rotor_error:
             detail += f"; {rotor_error}"
         raise divergence(self.name, self.data.time, self.state, cause="; ".join(causes), detail=detail)
@@ -239,16 +281,24 @@ class _Installed:
             _previous = None
 
 
-# MuJoCo's warnings: kept for the step's DivergenceError while a plant steps, otherwise a Python
-# warning; either way no console line and no MUJOCO_LOG.TXT in the working directory.
-_messages: collections.deque[str] = collections.deque(maxlen=8)
-_collecting = False  # True while a plant's MuJoCo call runs (under _lock)
+class _Capture(threading.local):
+    """Per thread: whether a plant's MuJoCo call is running, and the warnings it raised."""
+
+    def __init__(self):
+        self.collecting = False
+        self.messages: collections.deque[str] = collections.deque(maxlen=8)
+
+
+# MuJoCo's warnings: kept for the step's DivergenceError while a plant steps (MuJoCo calls the
+# handler on the stepping thread), otherwise a Python warning; either way no console line and
+# no MUJOCO_LOG.TXT in the working directory.
+_local = _Capture()
 _user_warning = mujoco.get_mju_user_warning()
 
 
 def _mujoco_warning(message: str) -> None:
-    if _collecting:
-        _messages.append(message.strip())
+    if _local.collecting:
+        _local.messages.append(message.strip())
     elif _user_warning is not None:
         _user_warning(message)
     else:
@@ -256,3 +306,67 @@ def _mujoco_warning(message: str) -> None:
 
 
 mujoco.set_mju_user_warning(_mujoco_warning)
+
+
+# --- the native callback: checked once, then installed for good ----------------------------------
+
+_checked: list[bool] = []  # [True] once the native callback passed its start-up check
+
+
+def _native_pointer():
+    """The installable pointer of the native callback, or None where there is none."""
+    compiled = native.callback()
+    return None if compiled is None else compiled.ctypes
+
+
+def _native_installed() -> bool:
+    """Install the native callback if the slot is free (or already ours) and it passed its check;
+    False means: use the Python callback for this step."""
+    pointer = _native_pointer()
+    if pointer is None:
+        return False
+    with _lock:
+        if not _checked:
+            try:
+                _self_test(pointer)
+            except AssertionError as error:
+                native.disable(str(error))
+                return False
+            _checked.append(True)
+        installed = mujoco.get_mjcb_control()
+        if installed is None:
+            mujoco.set_mjcb_control(pointer)
+        elif installed is not pointer:
+            return False  # a user's callback: the Python path chains to it
+    return True
+
+
+def _self_test(pointer) -> None:
+    """The offsets against the binding's addresses, then the native callback against the Python
+    one on a few random states (wrench and flybar rates equal to 1e-12), then a failure
+    reported through the block."""
+    plants = [MujocoPlant(), MujocoPlant()]
+    native.verify(plants[0].model, plants[0].data)
+    rng = np.random.default_rng(835)
+    installed = mujoco.get_mjcb_control()
+    try:
+        for _ in range(3):
+            state = np.zeros(16)
+            state[3:6], state[6:9], state[9:12] = rng.normal(0, 3, 3), rng.normal(0, 0.5, 3), rng.normal(0, 0.5, 3)
+            for plant in plants:
+                plant.reset(state)
+                plant._pilot[:] = (0.02, -0.01, 0.1, 1.0)
+                plant.data.userdata[:] = plant._tag
+            mujoco.set_mjcb_control(pointer)
+            mujoco.mj_forward(plants[0].model, plants[0].data)
+            mujoco.set_mjcb_control(lambda m, d: plants[1]._apply_rotor())
+            mujoco.mj_forward(plants[1].model, plants[1].data)
+            for name in ("xfrc_applied", "ctrl"):
+                a, b = getattr(plants[0].data, name), getattr(plants[1].data, name)
+                assert np.allclose(a, b, rtol=1e-12, atol=1e-12) and np.any(a), f"native and Python callbacks differ in {name}"
+        plants[0]._qvel[0] = math.nan
+        mujoco.set_mjcb_control(pointer)
+        mujoco.mj_forward(plants[0].model, plants[0].data)
+        assert plants[0]._block[native.STATUS] != OK, "the native callback did not report a non-finite state"
+    finally:
+        mujoco.set_mjcb_control(installed)

@@ -1,4 +1,8 @@
-"""The hand-written Newton-Euler reference model (docs/model.md section 3) with fixed-step RK4."""
+"""The hand-written Newton-Euler reference model (docs/model.md section 3) with fixed-step RK4.
+
+The derivatives and the RK4 steps are compiled kernels (`mjheli.compiled`); `ReferenceModel`
+checks its arguments, runs `rk4_steps` for all n steps at once and turns its status into errors.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +10,12 @@ import math
 
 import numpy as np
 
+from .compiled import EULER_SINGULAR, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, kernel
 from .errors import EulerSingularityError, RotorConvergenceError
-from .helicopter import rotor_step
+from .helicopter import rotor_and_flybar
 from .params import R50, Params
-from .rigid_body import rigid_body_derivatives
-from .state import THETA, P, Q, R, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
+from .rigid_body import COS_THETA_MIN, body_derivatives, check_euler_angles
+from .state import THETA, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
 
 # Near the 3-2-1 singularity the Euler rates are the body rate times up to 1/|cos theta|: a step
 # turns the angles by about h |omega| / |cos theta|, of which h |omega| (1/|cos theta| - 1) is the
@@ -20,7 +25,72 @@ from .state import THETA, P, Q, R, checked_inputs, checked_state, checked_step_c
 MAX_EULER_TURN_PER_STEP = 0.01  # rad, the excess turn per step
 
 
-_ZERO = (0.0, 0.0, 0.0)
+@kernel
+def derivatives_into(pv, with_rotor, s, u, out):
+    """Writes the 16-vector time derivative of state `s` under inputs `u` into `out`; returns
+    whether the rotor solve converged (always True without the rotor)."""
+    if not with_rotor:
+        body_derivatives(pv, s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, out)
+        out[12] = out[13] = out[14] = out[15] = 0.0
+        return True
+    f_x, f_y, f_z, L, M, N, ds, dc, ds_dot, dc_dot, converged = rotor_and_flybar(
+        pv, s[3], s[4], s[5], s[9], s[10], s[11], s[12], s[13], s[14], s[15], u[0], u[1], u[2], u[3]
+    )[:11]
+    body_derivatives(pv, s, f_x, f_y, f_z, L, M, N, out)
+    out[12], out[13], out[14], out[15] = ds, dc, ds_dot, dc_dot
+    return converged
+
+
+@kernel
+def _stage(pv, with_rotor, s, u, out):
+    """`derivatives_into` with the status of the stage: OK, ROTOR_DID_NOT_CONVERGE, EULER_SINGULAR."""
+    if abs(math.cos(s[7])) < COS_THETA_MIN:
+        return EULER_SINGULAR
+    return OK if derivatives_into(pv, with_rotor, s, u, out) else ROTOR_DID_NOT_CONVERGE
+
+
+@kernel
+def _advance(s, dt, k, out):
+    """out = s + dt k, the state of an RK4 stage."""
+    for i in range(16):
+        out[i] = s[i] + dt * k[i]
+
+
+@kernel
+def rk4_steps(pv, with_rotor, state, u, h, n, max_turn, failed):
+    """Advance `state` in place by up to n classical RK4 steps of size h under inputs `u`.
+
+    Returns (status, steps done). On a failure `state` keeps the last good state and `failed`
+    holds the offending one: a stage state the rotor could not solve or at the singularity
+    itself, or a result that is not finite or whose Euler angles turned by more than `max_turn`
+    beyond the body's rotation in the step (see MAX_EULER_TURN_PER_STEP). The stages are
+    evaluated in `failed`, which is scratch space until then.
+    """
+    k1, k2, k3, k4, new = np.empty(16), np.empty(16), np.empty(16), np.empty(16), np.empty(16)
+    for step in range(n):
+        failed[:] = state
+        status = _stage(pv, with_rotor, state, u, k1)
+        if status == OK:
+            _advance(state, 0.5 * h, k1, failed)
+            status = _stage(pv, with_rotor, failed, u, k2)
+        if status == OK:
+            _advance(state, 0.5 * h, k2, failed)
+            status = _stage(pv, with_rotor, failed, u, k3)
+        if status == OK:
+            _advance(state, h, k3, failed)
+            status = _stage(pv, with_rotor, failed, u, k4)
+        if status != OK:
+            return status, step
+        for i in range(16):
+            new[i] = state[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        failed[:] = new
+        if not np.all(np.isfinite(new)):
+            return NOT_FINITE, step
+        rate = math.sqrt(new[9] ** 2 + new[10] ** 2 + new[11] ** 2)
+        if h * rate * (1.0 / abs(math.cos(new[7])) - 1.0) > max_turn:
+            return EULER_SINGULAR, step
+        state[:] = new
+    return OK, n
 
 
 class ReferenceModel:
@@ -38,6 +108,7 @@ class ReferenceModel:
         self.timestep = checked_timestep(timestep)
         self.rotor = rotor
         self._state = np.zeros(16)
+        self._failed = np.zeros(16)
         self._time = 0.0
 
     @property
@@ -54,15 +125,12 @@ class ReferenceModel:
 
     def derivatives(self, state, inputs) -> np.ndarray:
         """The 16-vector time derivative of `state` under constant `inputs`."""
-        return np.array(self._derivatives(checked_state(state).tolist(), checked_inputs(inputs).tolist()))
-
-    def _derivatives(self, s: list[float], inputs: list[float]) -> list[float]:
-        params = self.params
-        if not self.rotor:
-            return [*rigid_body_derivatives(params, s[:12], _ZERO, _ZERO), 0.0, 0.0, 0.0, 0.0]
-        step = rotor_step(params, (*s[3:6], *s[9:12]), s[12:16], inputs)
-        body = rigid_body_derivatives(params, s[:12], step.rotor.force, step.rotor.torque)
-        return [*body, *step.control_rotor_rates]
+        state, inputs = checked_state(state), checked_inputs(inputs)
+        check_euler_angles(float(state[THETA]))
+        out = np.empty(16)
+        if not derivatives_into(self.params.vector, self.rotor, state, inputs, out):
+            raise RotorConvergenceError(f"thrust/inflow/flapping did not converge at state {state.tolist()}, inputs {inputs.tolist()}")
+        return out
 
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n RK4 steps with `inputs` held; returns the new state (a copy).
@@ -70,33 +138,33 @@ class ReferenceModel:
         `inputs` must lie within the parameter file's actuator limits. Raises `DivergenceError`
         naming the time and the worst entry if the solution leaves the finite numbers, and
         `EulerSingularityError` when a step would turn the Euler angles by more than
-        `MAX_EULER_TURN_PER_STEP` (too close to theta = +-pi/2 for its rate); the model then
-        keeps the last good state.
+        `MAX_EULER_TURN_PER_STEP` beyond the body's rotation (too close to theta = +-pi/2 for
+        its rate); the model then keeps the last good state.
         """
-        u = checked_inputs(inputs, self.params.input_limits).tolist()
+        u = checked_inputs(inputs, self.params.input_limits)
+        count = checked_step_count(n)
         h = self.timestep
-        f = self._derivatives
-        for _ in range(checked_step_count(n)):
-            s = self._state.tolist()
-            try:
-                k1 = f(s, u)
-                k2 = f([a + 0.5 * h * b for a, b in zip(s, k1)], u)
-                k3 = f([a + 0.5 * h * b for a, b in zip(s, k2)], u)
-                k4 = f([a + h * b for a, b in zip(s, k3)], u)
-            except (OverflowError, RotorConvergenceError) as error:  # an absurd stage state
-                cause = "the rotor model met an impossible state within the step"
-                raise divergence(self.name, self._time, s, cause=cause, detail=str(error)) from error
-            s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
-            if not all(map(math.isfinite, s)):
-                raise divergence(self.name, self._time + h, s)
-            turn = h * math.sqrt(s[P] ** 2 + s[Q] ** 2 + s[R] ** 2) * (1.0 / abs(math.cos(s[THETA])) - 1.0)
-            if turn > MAX_EULER_TURN_PER_STEP:
-                raise EulerSingularityError(
-                    f"the reference model reached theta = {s[THETA]:.6f} rad at t = {self._time + h:.4f} s, too close to "
-                    f"the 3-2-1 Euler singularity for its rates: a step turns the Euler angles {turn:.3g} rad more than the "
-                    f"body (limit {MAX_EULER_TURN_PER_STEP}), beyond which it no longer matches the quaternion plant; "
-                    "fly this on the MuJoCo plant"
-                )
-            self._state = np.array(s)
+        status, done = rk4_steps(self.params.vector, self.rotor, self._state, u, h, count, MAX_EULER_TURN_PER_STEP, self._failed)
+        for _ in range(done):
             self._time += h
+        if status != OK:
+            self._raise(status)
         return self._state.copy()
+
+    def _raise(self, status: int) -> None:
+        h, failed = self.timestep, self._failed
+        if status == ROTOR_DID_NOT_CONVERGE:
+            cause = "the rotor model met an impossible state within the step"
+            raise divergence(self.name, self._time, self._state, cause=cause, detail=f"stage state {failed.tolist()}")
+        if status == NOT_FINITE:
+            raise divergence(self.name, self._time + h, failed)
+        theta = float(failed[THETA])
+        if abs(math.cos(theta)) < COS_THETA_MIN:
+            check_euler_angles(theta)
+        turn = h * math.sqrt(failed[9] ** 2 + failed[10] ** 2 + failed[11] ** 2) * (1.0 / abs(math.cos(theta)) - 1.0)
+        raise EulerSingularityError(
+            f"the reference model reached theta = {theta:.6f} rad at t = {self._time + h:.4f} s, too close to "
+            f"the 3-2-1 Euler singularity for its rates: a step turns the Euler angles {turn:.3g} rad more than the "
+            f"body (limit {MAX_EULER_TURN_PER_STEP}), beyond which it no longer matches the quaternion plant; "
+            "fly this on the MuJoCo plant"
+        )

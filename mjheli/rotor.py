@@ -1,7 +1,10 @@
-"""The rotor sub-models of the report (docs/model.md sections 4-10), as pure scalar functions.
+"""The rotor sub-models of the report (docs/model.md sections 4-10), as compiled scalar kernels.
 
-Body frame FRD, SI units, keyword arguments. Both plants call `evaluate_rotor` on their
-own state, so the reference model and the MuJoCo plant differ only in the rigid body.
+Body frame FRD, SI units. Each sub-model is a `mjheli.compiled.kernel` taking the parameter
+vector `Params.vector` and scalars; both plants, the linearisation and the recording call these
+same kernels (through the keyword-argument functions below, or directly from other kernels),
+so the reference model and the MuJoCo plant differ only in the rigid body. Kernels report a
+failed solve by a flag, and the Python functions raise `RotorConvergenceError`.
 """
 
 from __future__ import annotations
@@ -9,17 +12,23 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .compiled import kernel
 from .errors import RotorConvergenceError
-from .params import Params
+from .params import PARAM_INDEX, Params
 
 _TOLERANCE = 1e-12  # m/s, on the induced velocity
 _MAX_ITERATIONS = 60
 
+# Where the kernels find each parameter in Params.vector (compile-time constants).
+_R, _OMEGA, _RHO, _AREA = PARAM_INDEX["R"], PARAM_INDEX["Omega"], PARAM_INDEX["rho"], PARAM_INDEX["A"]
+_THRUST_CONSTANT, _I_S, _FLAP_RATE = PARAM_INDEX["thrust_constant"], PARAM_INDEX["i_s"], PARAM_INDEX["flap_rate_gain"]
+_A_Q, _B_Q, _K_MR, _K_CR = PARAM_INDEX["A_Q"], PARAM_INDEX["B_Q"], PARAM_INDEX["K_MR"], PARAM_INDEX["K_CR"]
+_L_M, _Y_M, _H_M, _L_T, _H_T = (PARAM_INDEX[name] for name in ("l_m", "y_m", "h_m", "l_t", "h_t"))
+_GAMMA_E = PARAM_INDEX["gamma_e"]
 
-def main_rotor_flapping(
-    params: Params, *, p: float, q: float, A_MR: float, B_MR: float,
-    u: float, v: float, w: float, v_i: float, theta_0: float,
-) -> tuple[float, float]:
+
+@kernel
+def flapping(pv, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
     """(beta_1s, beta_1c) [rad] of the main rotor's tip-path plane, (6.18)-(6.19), mrflap.m.
 
     Algebraic (the main rotor settles within a revolution). In advance ratios mu = (u, v) / (Omega R)
@@ -30,15 +39,14 @@ def main_rotor_flapping(
         beta_1c = B_MR (1 + 3 mu_u^2/2 + mu_v^2/2) + A_MR mu_u mu_v + k q/Omega - p/Omega
                   - (8/3) theta_0 mu_u + 2 mu_u lambda
 
-    with k = `params.flap_rate_gain`. The pitch-rate term keeps the report's sign (section 12,
-    item 7).
+    with k = `flap_rate_gain`. The pitch-rate term keeps the report's sign (section 12, item 7).
     """
-    inv_omega = 1.0 / params.Omega
-    inv_tip_speed = inv_omega / params.R
+    inv_omega = 1.0 / pv[_OMEGA]
+    inv_tip_speed = inv_omega / pv[_R]
     mu_u, mu_v = u * inv_tip_speed, v * inv_tip_speed
     two_lambda = 2.0 * (v_i - w) * inv_tip_speed
     dihedral = (8.0 / 3.0) * theta_0
-    rate = params.flap_rate_gain * inv_omega
+    rate = pv[_FLAP_RATE] * inv_omega
     beta_1s = (
         A_MR * (1.0 + 0.5 * mu_u * mu_u + 1.5 * mu_v * mu_v) + B_MR * mu_u * mu_v
         - rate * p - inv_omega * q + (two_lambda - dihedral) * mu_v
@@ -50,24 +58,24 @@ def main_rotor_flapping(
     return beta_1s, beta_1c
 
 
-def flapping_per_inflow(params: Params, u: float, v: float) -> tuple[float, float]:
+@kernel
+def flapping_per_inflow(pv, u, v):
     """d(beta_1s, beta_1c) / d v_i: the flapping is affine in v_i (its 2 mu lambda terms)."""
-    scale = 2.0 / (params.Omega * params.R) ** 2
+    scale = 2.0 / (pv[_OMEGA] * pv[_R]) ** 2
     return scale * v, scale * u
 
 
-def _inflow_map(
-    params: Params, u: float, v: float, w_r: float, theta_0: float, v_i: float, dw_r: float,
-) -> tuple[float, float, float]:
-    """One pass of (6.1)-(6.7) at a guessed v_i: (T, G(v_i), dG/dv_i).
+@kernel
+def _inflow_map(pv, u, v, w_r, theta_0, v_i, dw_r):
+    """One pass of (6.1)-(6.6) at a guessed v_i: (T, G(v_i), dG/dv_i).
 
     `w_r` is the rotor-normal inflow (6.3) at this v_i and `dw_r` its derivative d w_r / d v_i
     (non-zero when the flapping, and so the disc's tilt, depends on v_i). G is the inflow that
     the thrust at v_i demands; the solution is its fixed point.
     """
-    k_thrust = params.thrust_constant
-    two_rho_a = 2.0 * params.rho * params.A
-    thrust = (w_r + (2.0 / 3.0) * params.Omega * params.R * theta_0 - v_i) * k_thrust  # (6.1), (6.4)
+    k_thrust = pv[_THRUST_CONSTANT]
+    two_rho_a = 2.0 * pv[_RHO] * pv[_AREA]
+    thrust = (w_r + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0 - v_i) * k_thrust  # (6.1), (6.7)
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
     t = thrust / two_rho_a
     root = math.hypot(half_vhat2, t)
@@ -81,8 +89,9 @@ def _inflow_map(
     return thrust, g, d_g2 / (2.0 * g)
 
 
-def _solve(params: Params, u: float, v: float, w_r0: float, dw_r: float, theta_0: float, context):
-    """(T, v_i): the root of h(v_i) = v_i - G(v_i) by Newton's method in a shrinking bracket.
+@kernel
+def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
+    """(T, v_i, converged): the root of h(v_i) = v_i - G(v_i) by Newton's method in a shrinking bracket.
 
     The inflow w_r = w_r0 + dw_r v_i is affine in v_i. h(0) = -G(0) <= 0 and h grows without
     bound (G grows like sqrt(v_i)), so a root is always bracketed; a Newton step that leaves
@@ -90,15 +99,15 @@ def _solve(params: Params, u: float, v: float, w_r0: float, dw_r: float, theta_0
     report iterated 10 times from the previous sample; this converges from a fixed start, the
     exact hover solution v^2 = a (w_b - v), so the result is a function of the arguments alone.
     """
-    a = params.thrust_constant / (2.0 * params.rho * params.A)
-    w_b0 = w_r0 + (2.0 / 3.0) * params.Omega * params.R * theta_0
+    a = pv[_THRUST_CONSTANT] / (2.0 * pv[_RHO] * pv[_AREA])
+    w_b0 = w_r0 + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0
     v_i = 0.5 * (math.sqrt(a * a + 4.0 * a * w_b0) - a) if w_b0 > 0.0 else 0.0
     low, high = 0.0, math.inf
     for _ in range(_MAX_ITERATIONS):
-        thrust, g, dg = _inflow_map(params, u, v, w_r0 + dw_r * v_i, theta_0, v_i, dw_r)
+        thrust, g, dg = _inflow_map(pv, u, v, w_r0 + dw_r * v_i, theta_0, v_i, dw_r)
         h = v_i - g
         if h == 0.0:
-            return thrust, v_i
+            return thrust, v_i, True
         if h < 0.0:
             low = v_i
         else:
@@ -108,9 +117,114 @@ def _solve(params: Params, u: float, v: float, w_r0: float, dw_r: float, theta_0
         if not low < v_new < high:
             v_new = 0.5 * (low + high) if high < math.inf else 2.0 * v_i + 1.0
         if abs(v_new - v_i) <= _TOLERANCE * (1.0 + v_i):
-            return _inflow_map(params, u, v, w_r0 + dw_r * v_new, theta_0, v_new, dw_r)[0], v_new
+            return _inflow_map(pv, u, v, w_r0 + dw_r * v_new, theta_0, v_new, dw_r)[0], v_new, True
         v_i = v_new
-    raise RotorConvergenceError(f"thrust/inflow did not converge in {_MAX_ITERATIONS} iterations at {context()}")
+    return math.nan, math.nan, False
+
+
+@kernel
+def main_rotor(pv, u, v, w, p, q, A_MR, B_MR, theta_0):
+    """(T, v_i, beta_1s, beta_1c, converged): thrust, inflow and flapping solved together; the
+    flapping needs v_i (6.18)-(6.19), the thrust needs the flapping (6.3).
+
+    The flapping is affine in v_i, beta = beta(v_i = 0) + v_i d beta / d v_i, so the disc's
+    inflow w_r is affine in v_i too and the coupled problem is one scalar equation.
+    """
+    beta_1s, beta_1c = flapping(pv, p, q, A_MR, B_MR, u, v, w, 0.0, theta_0)
+    d_beta_1s, d_beta_1c = flapping_per_inflow(pv, u, v)
+    w_r0 = w + (beta_1c + pv[_I_S]) * u - beta_1s * v  # (6.3) at v_i = 0
+    dw_r = d_beta_1c * u - d_beta_1s * v  # d/dv_i of (beta_1c u - beta_1s v)
+    thrust, v_i, converged = solve_inflow(pv, u, v, w_r0, dw_r, theta_0)
+    return thrust, v_i, beta_1s + d_beta_1s * v_i, beta_1c + d_beta_1c * v_i, converged
+
+
+@kernel
+def drag(pv, T):
+    """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
+    return -(pv[_A_Q] * abs(T) ** 1.5 + pv[_B_Q])
+
+
+@kernel
+def mix(pv, A_SP, B_SP, beta_CR1s, beta_CR1c):
+    """Main-rotor cyclic (A_MR, B_MR) [rad] from swash plate and control rotor (6.10)-(6.11)."""
+    return pv[_K_MR] * A_SP + pv[_K_CR] * beta_CR1s, pv[_K_MR] * B_SP - pv[_K_CR] * beta_CR1c
+
+
+@kernel
+def wrench(pv, T, u_ped, beta_1s, beta_1c):
+    """(f_x, f_y, f_z, L, M, N, T_TR, Q): the main rotor along the TPP normal (5.12), its drag
+    torque along the same normal (5.24), (5.28), the tail rotor (6.9), moments about the COG
+    (5.29); FRD, no gravity.
+
+    The yaw gyro is ideal: T_TR cancels the main rotor's yaw torque (its force's moment arm
+    and its drag), so the net yaw torque is u_ped l_t, with the code's pedal sign (section 6).
+    """
+    sb1s, cb1s = math.sin(beta_1s), math.cos(beta_1s)
+    sb1c, cb1c = math.sin(beta_1c), math.cos(beta_1c)
+    f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c
+    q_drag = drag(pv, T)
+    r_x, r_y, r_z = pv[_L_M], pv[_Y_M], -pv[_H_M]  # main-rotor hub
+    t_x, t_z = -pv[_L_T], -pv[_H_T]  # tail-rotor hub (y = 0)
+    yaw_main = r_x * f_y - r_y * f_x + q_drag * cb1s * cb1c  # what the tail rotor cancels
+    t_tr = yaw_main / pv[_L_T] - u_ped
+    return (
+        f_x, f_y + t_tr, f_z,
+        r_y * f_z - r_z * f_y - t_z * t_tr + q_drag * sb1c,
+        r_z * f_x - r_x * f_z - q_drag * sb1s,
+        yaw_main + t_x * t_tr,
+        t_tr, q_drag,
+    )
+
+
+@kernel
+def control_rotor_rates(pv, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, A_SP, B_SP, p, q, p_dot, q_dot):
+    """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), docs/model.md 10.
+
+    The flybar's multiblade flapping under swash-plate feathering A_SP cos Psi + B_SP sin Psi
+    and body rates, derived in docs/model.md section 10 in place of the report's garbled
+    (6.12)-(6.17); with g = gamma_e / 8:
+        c'' = Omega^2 g (A_SP - s) - 2 Omega s' - g Omega c' - 2 Omega p + g Omega q + q'
+        s'' = Omega^2 g (B_SP + c) + 2 Omega c' - g Omega s' - 2 Omega q - g Omega p - p'
+    """
+    omega = pv[_OMEGA]
+    g_omega = pv[_GAMMA_E] / 8.0 * omega
+    c_ddot = (
+        g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * beta_CR1s_dot - g_omega * beta_CR1c_dot
+        - 2.0 * omega * p + g_omega * q + q_dot
+    )
+    s_ddot = (
+        g_omega * omega * (B_SP + beta_CR1c) + 2.0 * omega * beta_CR1c_dot - g_omega * beta_CR1s_dot
+        - 2.0 * omega * q - g_omega * p - p_dot
+    )
+    return beta_CR1s_dot, beta_CR1c_dot, s_ddot, c_ddot
+
+
+@kernel
+def rotor(pv, u, v, w, p, q, beta_CR1s, beta_CR1c, u_lat, u_long, u_col, u_ped):
+    """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench.
+
+    Returns (f_x, f_y, f_z, L, M, N, T, v_i, beta_1s, beta_1c, A_MR, B_MR, T_TR, Q, converged).
+    """
+    A_MR, B_MR = mix(pv, u_lat, u_long, beta_CR1s, beta_CR1c)
+    T, v_i, beta_1s, beta_1c, converged = main_rotor(pv, u, v, w, p, q, A_MR, B_MR, u_col)
+    f_x, f_y, f_z, L, M, N, t_tr, q_drag = wrench(pv, T, u_ped, beta_1s, beta_1c)
+    return f_x, f_y, f_z, L, M, N, T, v_i, beta_1s, beta_1c, A_MR, B_MR, t_tr, q_drag, converged
+
+
+# --- the same physics with keyword arguments and a Params object, for Python callers -------------
+
+
+def _not_converged(where: str, **arguments: float) -> RotorConvergenceError:
+    values = ", ".join(f"{name}={float(value):.6g}" for name, value in arguments.items())
+    return RotorConvergenceError(f"{where} did not converge in {_MAX_ITERATIONS} iterations at {values}")
+
+
+def main_rotor_flapping(
+    params: Params, *, p: float, q: float, A_MR: float, B_MR: float,
+    u: float, v: float, w: float, v_i: float, theta_0: float,
+) -> tuple[float, float]:
+    """(beta_1s, beta_1c) [rad], (6.18)-(6.19): `flapping`."""
+    return flapping(params.vector, p, q, A_MR, B_MR, u, v, w, v_i, theta_0)
 
 
 def thrust_inflow(
@@ -118,7 +232,10 @@ def thrust_inflow(
 ) -> tuple[float, float]:
     """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence."""
     w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
-    return _solve(params, u, v, w_r, 0.0, theta_0, lambda: dict(u=u, v=v, w=w, theta_0=theta_0))
+    thrust, v_i, converged = solve_inflow(params.vector, u, v, w_r, 0.0, theta_0)
+    if not converged:
+        raise _not_converged("thrust/inflow", u=u, v=v, w=w, theta_0=theta_0)
+    return thrust, v_i
 
 
 class MainRotor(NamedTuple):
@@ -132,96 +249,44 @@ def solve_main_rotor(
     params: Params, *, u: float, v: float, w: float, p: float, q: float,
     A_MR: float, B_MR: float, theta_0: float,
 ) -> MainRotor:
-    """Thrust, inflow and flapping solved together: the flapping needs v_i (6.18)-(6.19),
-    the thrust needs the flapping (6.3).
-
-    The flapping is affine in v_i, beta = beta(v_i = 0) + v_i d beta / d v_i, so the disc's
-    inflow w_r is affine in v_i too and the coupled problem is one scalar equation.
-    """
-    beta_1s, beta_1c = main_rotor_flapping(
-        params, p=p, q=q, A_MR=A_MR, B_MR=B_MR, u=u, v=v, w=w, v_i=0.0, theta_0=theta_0
-    )
-    d_beta_1s, d_beta_1c = flapping_per_inflow(params, u, v)
-    w_r0 = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3) at v_i = 0
-    dw_r = d_beta_1c * u - d_beta_1s * v  # d/dv_i of (beta_1c u - beta_1s v)
-
-    def context() -> dict[str, float]:
-        return dict(u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)
-
-    thrust, v_i = _solve(params, u, v, w_r0, dw_r, theta_0, context)
-    return MainRotor(thrust, v_i, beta_1s + d_beta_1s * v_i, beta_1c + d_beta_1c * v_i)
+    """Thrust, inflow and flapping solved together: `main_rotor`."""
+    *solution, converged = main_rotor(params.vector, u, v, w, p, q, A_MR, B_MR, theta_0)
+    if not converged:
+        raise _not_converged("thrust/inflow/flapping", u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)
+    return MainRotor(*solution)
 
 
 def main_rotor_drag(params: Params, T: float) -> float:
-    """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
-    return -(params.A_Q * abs(T) ** 1.5 + params.B_Q)
+    """Main-rotor drag torque Q [N m] (5.24): `drag`."""
+    return drag(params.vector, T)
 
 
 def mixer(params: Params, *, A_SP: float, B_SP: float, beta_CR1s: float, beta_CR1c: float) -> tuple[float, float]:
-    """Main-rotor cyclic (A_MR, B_MR) [rad] from swash plate and control rotor (6.10)-(6.11)."""
-    return params.K_MR * A_SP + params.K_CR * beta_CR1s, params.K_MR * B_SP - params.K_CR * beta_CR1c
+    """Main-rotor cyclic (A_MR, B_MR) [rad] (6.10)-(6.11): `mix`."""
+    return mix(params.vector, A_SP, B_SP, beta_CR1s, beta_CR1c)
 
 
 def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: float, u_ped: float) -> float:
-    """Tail-rotor force T_TR [N] along +y_b (6.9), with the code's pedal sign (docs/model.md 6).
-
-    The yaw gyro is ideal: T_TR cancels the main rotor's yaw torque (its force's moment arm
-    and its drag), so the net yaw torque is u_ped l_t.
-    """
-    return _wrench(params, T, u_ped, beta_1s, beta_1c)[2]
+    """Tail-rotor force T_TR [N] along +y_b (6.9): `wrench`."""
+    return wrench(params.vector, T, u_ped, beta_1s, beta_1c)[6]
 
 
 def rotor_wrench(
     params: Params, *, T: float, u_ped: float, beta_1s: float, beta_1c: float,
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """Rotor force and torque about the COG in FRD (5.12), (5.28), (5.29); no gravity."""
-    force, torque, _, _ = _wrench(params, T, u_ped, beta_1s, beta_1c)
-    return force, torque
-
-
-def _wrench(params: Params, T: float, u_ped: float, beta_1s: float, beta_1c: float):
-    """(force, torque, T_TR, Q): the main rotor along the TPP normal (5.12), its drag torque
-    along the same normal (5.24), (5.28), the tail rotor (6.9), moments about the COG (5.29)."""
-    sb1s, cb1s = math.sin(beta_1s), math.cos(beta_1s)
-    sb1c, cb1c = math.sin(beta_1c), math.cos(beta_1c)
-    f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c
-    drag = main_rotor_drag(params, T)
-    r_x, r_y, r_z = params.l_m, params.y_m, -params.h_m  # main-rotor hub
-    t_x, t_z = -params.l_t, -params.h_t  # tail-rotor hub (y = 0)
-    yaw_main = r_x * f_y - r_y * f_x + drag * cb1s * cb1c  # what the tail rotor cancels
-    t_tr = yaw_main / params.l_t - u_ped
-    force = (f_x, f_y + t_tr, f_z)
-    torque = (
-        r_y * f_z - r_z * f_y - t_z * t_tr + drag * sb1c,
-        r_z * f_x - r_x * f_z - drag * sb1s,
-        yaw_main + t_x * t_tr,
-    )
-    return force, torque, t_tr, drag
+    """Rotor force and torque about the COG in FRD (5.12), (5.28), (5.29); no gravity: `wrench`."""
+    f_x, f_y, f_z, L, M, N, _, _ = wrench(params.vector, T, u_ped, beta_1s, beta_1c)
+    return (f_x, f_y, f_z), (L, M, N)
 
 
 def control_rotor_derivatives(
     params: Params, *, beta_CR1s: float, beta_CR1c: float, beta_CR1s_dot: float, beta_CR1c_dot: float,
     A_SP: float, B_SP: float, p: float, q: float, p_dot: float, q_dot: float,
 ) -> tuple[float, float, float, float]:
-    """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), docs/model.md 10.
-
-    The flybar's multiblade flapping under swash-plate feathering A_SP cos Psi + B_SP sin Psi
-    and body rates, derived in docs/model.md section 10 in place of the report's garbled
-    (6.12)-(6.17); with g = gamma_e / 8:
-        c'' = Omega^2 g (A_SP - s) - 2 Omega s' - g Omega c' - 2 Omega p + g Omega q + q'
-        s'' = Omega^2 g (B_SP + c) + 2 Omega c' - g Omega s' - 2 Omega q - g Omega p - p'
-    """
-    omega = params.Omega
-    g_omega = params.gamma_e / 8.0 * omega
-    c_ddot = (
-        g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * beta_CR1s_dot - g_omega * beta_CR1c_dot
-        - 2.0 * omega * p + g_omega * q + q_dot
+    """d/dt of the four control-rotor states, docs/model.md 10: `control_rotor_rates`."""
+    return control_rotor_rates(
+        params.vector, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, A_SP, B_SP, p, q, p_dot, q_dot
     )
-    s_ddot = (
-        g_omega * omega * (B_SP + beta_CR1c) + 2.0 * omega * beta_CR1c_dot - g_omega * beta_CR1s_dot
-        - 2.0 * omega * q - g_omega * p - p_dot
-    )
-    return beta_CR1s_dot, beta_CR1c_dot, s_ddot, c_ddot
 
 
 class RotorOutput(NamedTuple):
@@ -238,8 +303,8 @@ def evaluate_rotor(
     params: Params, *, u: float, v: float, w: float, p: float, q: float,
     beta_CR1s: float, beta_CR1c: float, u_lat: float, u_long: float, u_col: float, u_ped: float,
 ) -> RotorOutput:
-    """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench."""
-    A_MR, B_MR = mixer(params, A_SP=u_lat, B_SP=u_long, beta_CR1s=beta_CR1s, beta_CR1c=beta_CR1c)
-    main = solve_main_rotor(params, u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=u_col)
-    force, torque, t_tr, drag = _wrench(params, main.T, u_ped, main.beta_1s, main.beta_1c)
-    return RotorOutput(force, torque, main, A_MR, B_MR, t_tr, drag)
+    """The whole rotor system at one instant: `rotor`."""
+    out = rotor(params.vector, u, v, w, p, q, beta_CR1s, beta_CR1c, u_lat, u_long, u_col, u_ped)
+    if not out[-1]:
+        raise _not_converged("thrust/inflow/flapping", u=u, v=v, w=w, p=p, q=q, u_col=u_col)
+    return RotorOutput(out[0:3], out[3:6], MainRotor(*out[6:10]), *out[10:14])

@@ -58,7 +58,8 @@ def run_scenarios(
                 try:
                     trajectory = fly(plant_objects[name], controllers[design], start, duration, scenario=case)
                 except EulerSingularityError as error:
-                    result.error = f"{name} model cannot fly from {scenario.description} (Euler singularity): {error}"
+                    where = f"cannot fly from {scenario.description}" if plant_objects[name].time == 0.0 else "met"
+                    result.error = f"{name} model {where} (Euler singularity): {error}"
                 except MjheliError as error:
                     result.error = f"{name} flight failed: {error}"
                 else:

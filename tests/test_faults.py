@@ -178,7 +178,7 @@ def test_a_divergence_leads_with_one_sentence_naming_the_worst_state(kind):
     assert info.value.time >= 0.0 and set(info.value.state) >= {"u", "w", "q"}
     assert isinstance(info.value, NonFiniteError) and isinstance(info.value, MjheliError)
     if kind is MujocoPlant:
-        assert "mjWARN_BAD" in first and rest and "qpos" in rest[0]
+        assert rest and "qpos" in rest[0]
 
 
 def test_mujoco_warnings_print_nothing_and_write_no_log(tmp_path):

@@ -219,15 +219,17 @@ def test_non_finite_state_or_inputs_are_rejected(where):
 # --- the process-global control callback ---------------------------------------------------
 
 
-def test_exception_in_the_callback_surfaces_from_step_and_uninstalls(monkeypatch):
+def test_exception_in_the_python_callback_surfaces_from_step_and_uninstalls(monkeypatch):
     def broken(*args):
         raise ArithmeticError("rotor failed")
 
-    monkeypatch.setattr(mjheli.plant, "rotor_step", broken)
+    monkeypatch.setattr(mjheli.plant, "_native_installed", lambda: False)  # the Python callback's path
+    monkeypatch.setattr(mjheli.plant, "mujoco_stage", broken)
+    before = mujoco.get_mjcb_control()
     plant = MujocoPlant()
     with pytest.raises(ArithmeticError, match="rotor failed"):
         plant.step(HOVER.inputs)
-    assert mujoco.get_mjcb_control() is None
+    assert mujoco.get_mjcb_control() is before
 
 
 def test_several_plants_in_one_process_and_a_foreign_callback():

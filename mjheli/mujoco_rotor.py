@@ -1,0 +1,28 @@
+"""The rotor in MuJoCo's frames: the kernel both of the plant's control callbacks run.
+
+The Python callback (`mjheli.plant`) and the native one (`mjheli.native`) call `mujoco_stage`
+on the same arrays of MjData, so the two paths are one source.
+"""
+
+from __future__ import annotations
+
+from .compiled import kernel
+from .frames import flip_yz, rotate
+from .helicopter import rotor_and_flybar
+
+
+@kernel
+def mujoco_stage(pv, qvel, xmat, act, pilot, xfrc, rates):
+    """One RK4 stage's rotor in MuJoCo's frames: reads the free joint's qvel (world linear, FLU
+    angular), the body's xmat (FLU -> world), the flybar states `act` and the pilot inputs;
+    writes the world-frame wrench at the COM to `xfrc` and the flybar derivatives to `rates`.
+    Returns whether the rotor solve converged."""
+    R = (xmat[0], xmat[1], xmat[2], xmat[3], xmat[4], xmat[5], xmat[6], xmat[7], xmat[8])
+    R_t = (xmat[0], xmat[3], xmat[6], xmat[1], xmat[4], xmat[7], xmat[2], xmat[5], xmat[8])
+    u, v, w = flip_yz(*rotate(R_t, qvel[0], qvel[1], qvel[2]))
+    p, q, r = flip_yz(qvel[3], qvel[4], qvel[5])
+    out = rotor_and_flybar(pv, u, v, w, p, q, r, act[0], act[1], act[2], act[3], pilot[0], pilot[1], pilot[2], pilot[3])
+    xfrc[0], xfrc[1], xfrc[2] = rotate(R, *flip_yz(out[0], out[1], out[2]))
+    xfrc[3], xfrc[4], xfrc[5] = rotate(R, *flip_yz(out[3], out[4], out[5]))
+    rates[0], rates[1], rates[2], rates[3] = out[6], out[7], out[8], out[9]
+    return out[10]
