@@ -40,7 +40,9 @@ function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
+from typing import NamedTuple
 
 import control
 import numpy as np
@@ -190,6 +192,29 @@ def predictor_gain(plant: DiscreteModel, R_ex: np.ndarray, R_ey: np.ndarray) -> 
 
 
 
+class DesignArrays(NamedTuple):
+    """A design as plain arrays and flags, what the compiled controller (`mjheli.controller`) takes."""
+
+    Phi: np.ndarray  # (n, n)
+    Gamma: np.ndarray  # (n, 4)
+    Gamma_d: np.ndarray  # (n,) the disturbance's column
+    H: np.ndarray  # (7, n)
+    K: np.ndarray  # (n, 7) predictor gain
+    L_x: np.ndarray  # (4, n)
+    L_d: np.ndarray  # (4,)
+    L_i: np.ndarray  # (4, n_i)
+    K_dist: float
+    operating_inputs: np.ndarray  # (4,)
+    operating_outputs: np.ndarray  # (7,)
+    integrated: np.ndarray  # (n_i,) int64 indices into MEASUREMENT_NAMES
+    input_limits: np.ndarray  # (4, 2)
+    anti_windup: bool
+    starts_from_measurement: bool
+    Gamma_coriolis: np.ndarray  # (n, 3), zeros where the design has none
+    coriolis: bool
+    estimate_offset: np.ndarray  # (n,)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ControllerDesign:
     """Everything a hover controller needs, computed once: gains, models and the runtime choices.
@@ -228,6 +253,21 @@ class ControllerDesign:
         """The operating point of each estimated state (0 for states outside STATE_NAMES)."""
         state = self.model.operating_state
         return np.array([state[STATE_NAMES.index(n)] if n in STATE_NAMES else 0.0 for n in self.model.state_names])
+
+    @functools.cached_property
+    def arrays(self) -> DesignArrays:
+        n = len(self.state_names)
+        contiguous = np.ascontiguousarray
+        return DesignArrays(
+            Phi=contiguous(self.plant.Phi), Gamma=contiguous(self.plant.Gamma), Gamma_d=contiguous(self.plant.Gamma_d[:, 0]),
+            H=contiguous(self.plant.H), K=contiguous(self.K), L_x=contiguous(self.L[:, :n]), L_d=contiguous(self.L[:, n]),
+            L_i=contiguous(self.L[:, n + 1 :]), K_dist=float(self.model.K_dist),
+            operating_inputs=contiguous(self.model.operating_inputs, dtype=float), operating_outputs=self.operating_outputs,
+            integrated=np.array(self.integrated, dtype=np.int64), input_limits=contiguous(self.input_limits, dtype=float),
+            anti_windup=self.anti_windup, starts_from_measurement=self.starts_from_measurement,
+            Gamma_coriolis=np.zeros((n, 3)) if self.Gamma_coriolis is None else contiguous(self.Gamma_coriolis),
+            coriolis=self.Gamma_coriolis is not None, estimate_offset=self.estimate_offset,
+        )
 
 
 def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, anti_windup: bool,

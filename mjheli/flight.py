@@ -10,10 +10,12 @@ import math
 
 import numpy as np
 
+from .closed_loop import fly_reference
 from .controller import SAMPLE_TIME, HoverController
 from .errors import InputError, MjheliError, ReplayDivergedError
 from .params import R50, Params
 from .plants import Plant, make_plant
+from .reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
 from .scenarios import SCENARIOS
 from .state import EULER, INPUT_NAMES, RATES, STATE_NAMES, VELOCITY
 from .trajectory import MEASUREMENT_NAMES, Trajectory
@@ -62,12 +64,16 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
 
     Each sample: measure (u, v, w, p, q, r, psi) from the true state, command, saturate, then
     hold the applied input over the next 20 ms of plant steps. The last row's command is not
-    flown. Plant errors (`mjheli.errors.MjheliError` subclasses) propagate.
+    flown. Plant errors (`mjheli.errors.MjheliError` subclasses) propagate. On the reference
+    model the whole loop runs compiled (`mjheli.closed_loop.fly_reference`, the same kernels);
+    the controller object is then left as reset.
     """
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     n_steps = _steps_per_sample(plant)
     plant.reset(initial_state)
     controller.reset()
+    if type(plant) is ReferenceModel and np.array_equal(controller.spec.input_limits, plant.params.input_limits):
+        return _fly_compiled(plant, controller, n_rows, n_steps, scenario)
     states, commanded, applied, estimates = [], [], [], []
     for row in range(n_rows):
         state = plant.state
@@ -81,6 +87,23 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
         time=np.arange(n_rows) * SAMPLE_TIME, state=states, commanded=np.array(commanded),
         applied=np.array(applied), estimate=np.array(estimates), estimate_names=controller.estimate_names,
         measurement=states[:, _MEASURED], plant=plant.name, design=controller.design, scenario=scenario,
+    )
+
+
+def _fly_compiled(plant: ReferenceModel, controller: HoverController, n_rows: int, n_steps: int, scenario) -> Trajectory:
+    """`fly` on the reference model as one compiled loop."""
+    states, commanded, applied = np.empty((n_rows, 16)), np.empty((n_rows, 4)), np.empty((n_rows, 4))
+    estimates = np.empty((n_rows, len(controller.estimate_names)))
+    state = plant.state
+    status, row, done, failed = fly_reference(
+        plant.params.vector, plant.rotor, controller.spec.arrays, state, n_rows, n_steps, plant.timestep,
+        MAX_EULER_TURN_PER_STEP, states, commanded, applied, estimates,
+    )
+    plant.adopt(state, min(row, n_rows - 1) * n_steps + done, status, failed)
+    return Trajectory(
+        time=np.arange(n_rows) * SAMPLE_TIME, state=states, commanded=commanded, applied=applied, estimate=estimates,
+        estimate_names=controller.estimate_names, measurement=states[:, _MEASURED], plant=plant.name,
+        design=controller.design, scenario=scenario,
     )
 
 

@@ -16,7 +16,8 @@ body id, rotor on/off, then the parameter vector. Anything else that MuJoCo step
 (its compiler's scratch data, a user's own model) fails the tag test and is left untouched, so
 the callback can stay installed: models can be compiled and plants stepped from any thread.
 The callback cannot raise; on the first non-finite stage state or failed rotor solve it writes
-a status, the time and that state into the block, and the plant raises after `mj_step`.
+a status, the time and that state into the block, applies no rotor force from then on in that
+stage, and the plant raises after `mj_step`, naming the time and state of the failure.
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ def verify(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     assert np.dtype(mujoco.MJTNUM_DTYPE) == np.float64, "this MuJoCo computes in single precision"
     base = data._address
     for name, offset in (("qpos", O_QPOS), ("qvel", O_QVEL), ("act", O_ACT), ("ctrl", O_CTRL), ("xmat", O_XMAT),
-                         ("xfrc_applied", O_XFRC), ("userdata", O_USERDATA)):  # fmt: skip
+                         ("xfrc_applied", O_XFRC), ("userdata", O_USERDATA)):
         held = ctypes.c_uint64.from_address(base + offset).value
         assert held == getattr(data, name).ctypes.data, f"mjData.{name} is not at byte {offset}"
     saved = data.time
@@ -185,7 +186,7 @@ def _make_callback():
                 block[TIME] = _load_double(d, O_TIME)
                 block[2:9], block[9:15], block[15:19] = qpos, qvel, act
             for i in range(6):
-                xfrc[i] = math.nan  # and make it plain in the state too
+                xfrc[i] = 0.0  # no rotor from a failed stage; the plant raises after the step
 
     return numba.cfunc(types.void(types.voidptr, types.voidptr), error_model="numpy")(control)
 

@@ -43,8 +43,8 @@ import numpy as np
 from . import native
 from .compiled import OK, ROTOR_DID_NOT_CONVERGE
 from .errors import RotorConvergenceError
-from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 from .mujoco_rotor import mujoco_stage
+from .mujoco_state import from_mujoco, to_mujoco
 from .params import MODEL_DIR, R50, Params
 from .state import INPUT_NAMES, checked_inputs, checked_state, checked_step_count, checked_timestep, divergence
 
@@ -108,7 +108,6 @@ class MujocoPlant:
         self._xmat, self._xfrc = d.xmat[body], d.xfrc_applied[body]
         self._pilot, self._rates = d.ctrl[PILOT_INPUTS], d.ctrl[CONTROL_ROTOR_RATES]
         self._warnings = d.warning.number
-        self._matrix = np.zeros(9)
         self._block = native.block_for(params.vector, body, rotor)  # what the native callback reads
         self._tag = np.array(native.tag(self._block))  # written before each call: resets clear userdata
         self.reset(np.zeros(16))
@@ -120,27 +119,15 @@ class MujocoPlant:
     @property
     def state(self) -> np.ndarray:
         """The 16-vector of `mjheli.state` (a copy): NED position, FRD velocity, Euler, rates."""
-        return self._state_of(self._qpos, self._qvel, self._act)
-
-    def _state_of(self, qpos, qvel, act) -> np.ndarray:
-        """The 16-vector of MuJoCo's qpos (7), qvel (6) and act (4) of this body."""
-        qpos = np.asarray(qpos, dtype=float)
-        vx, vy, vz, wx, wy, wz = np.asarray(qvel, dtype=float).tolist()
-        mujoco.mju_quat2Mat(self._matrix, qpos[3:7])  # FLU -> MuJoCo world
-        m = self._matrix.tolist()
-        u, v, w = flip_yz(*rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), vx, vy, vz))
-        euler = quaternion_to_euler(*quaternion_ned_to_mujoco(*qpos[3:7].tolist()))
-        return np.array([*flip_yz(*qpos[0:3].tolist()), u, v, w, *euler, *flip_yz(wx, wy, wz), *np.asarray(act).tolist()])
+        out = np.empty(16)
+        from_mujoco(self._qpos, self._qvel, self._act, out)
+        return out
 
     def reset(self, state) -> None:
         """Start from a 16-vector state at time 0, inputs zero."""
-        x, y, z, u, v, w, phi, theta, psi, p, q, r, *control_rotor = checked_state(state).tolist()
+        state = checked_state(state)
         mujoco.mj_resetData(self.model, self.data)
-        self._qpos[0:3] = flip_yz(x, y, z)
-        self._qpos[3:7] = quaternion_ned_to_mujoco(*euler_to_quaternion(phi, theta, psi))
-        self._qvel[0:3] = flip_yz(*rotate(body_to_earth(phi, theta, psi), u, v, w))
-        self._qvel[3:6] = flip_yz(p, q, r)
-        self._act[:] = control_rotor
+        to_mujoco(state, self._qpos, self._qvel, self._act)
 
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n physics steps with `inputs` held; returns the new state (a copy).
@@ -216,7 +203,8 @@ class MujocoPlant:
             else "the state stopped being finite"
         )
         cause = "; ".join([cause, *self._warned()])
-        state = self._state_of(block[native.QPOS], block[native.QVEL], block[native.ACT])
+        state = np.empty(16)
+        from_mujoco(block[native.QPOS], block[native.QVEL], block[native.ACT], state)
         detail = f"stage qpos = {block[native.QPOS].tolist()}, qvel = {block[native.QVEL].tolist()}, act = {block[native.ACT].tolist()}"
         if _local.messages:
             detail += "; MuJoCo said: " + " | ".join(_local.messages)
@@ -296,9 +284,15 @@ _local = _Capture()
 _user_warning = mujoco.get_mju_user_warning()
 
 
+# While a MuJoCo batch runs, warnings from its worker threads are kept here for its result.
+batch_warnings: list[list[str]] = []
+
+
 def _mujoco_warning(message: str) -> None:
     if _local.collecting:
         _local.messages.append(message.strip())
+    elif batch_warnings:
+        batch_warnings[-1].append(message.strip())
     elif _user_warning is not None:
         _user_warning(message)
     else:

@@ -151,6 +151,16 @@ class ReferenceModel:
             self._raise(status)
         return self._state.copy()
 
+    def adopt(self, state: np.ndarray, steps: int, status: int, failed: np.ndarray) -> None:
+        """Take over the outcome of a compiled loop (`mjheli.closed_loop`) that ran `steps` RK4
+        steps of this model from its state: the state it reached, the time, and its failure."""
+        self._state = np.array(state, dtype=float)
+        for _ in range(steps):
+            self._time += self.timestep
+        if status != OK:
+            self._failed[:] = failed
+            self._raise(status)
+
     def _raise(self, status: int) -> None:
         h, failed = self.timestep, self._failed
         if status == ROTOR_DID_NOT_CONVERGE:

@@ -105,6 +105,7 @@ def test_pure_torque_about_a_body_axis_spins_about_that_axis(axis):
     np.testing.assert_allclose(rates, expected, rtol=1e-12, atol=1e-18)
 
 
+@pytest.mark.agreement
 def test_applied_wrench_is_the_reference_wrench_rotated_into_mujoco_world():
     rng = np.random.default_rng(1)
     plant = MujocoPlant()
@@ -124,6 +125,7 @@ def test_applied_wrench_is_the_reference_wrench_rotated_into_mujoco_world():
 # --- NASA check-case 2, tumbling brick ------------------------------------------------------
 
 
+@pytest.mark.agreement
 def test_nasa_tumbling_brick_body_rates():
     table = read_nasa_rates()["Atmos_02_sim_01.csv"]
     times, reference = table[:, 0], table[:, 1:]
@@ -144,6 +146,7 @@ def test_nasa_tumbling_brick_body_rates():
 
 
 @pytest.mark.slow
+@pytest.mark.agreement
 def test_agrees_with_reference_from_random_states_near_hover():
     rng = np.random.default_rng(2)
     plant, reference = MujocoPlant(), ReferenceModel()
@@ -160,6 +163,7 @@ def test_agrees_with_reference_from_random_states_near_hover():
     assert max(worst.values()) < 1e-11, worst  # measured 1.1e-13 m/s, 4.7e-15 rad, 5.2e-15 rad/s
 
 
+@pytest.mark.agreement
 def test_agrees_with_reference_from_the_operating_point_for_five_seconds():
     state, inputs = np.zeros(16), [0.0, 0.0, 0.1026, 0.0]
     plant, reference = MujocoPlant(), ReferenceModel()

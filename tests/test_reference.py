@@ -95,6 +95,7 @@ def test_nasa_tumbling_brick_body_rates(brick_run):
         assert deviation < 1e-3, f"{name}: largest body-rate deviation {deviation:.3g} deg/s"
 
 
+@pytest.mark.agreement
 def test_nasa_tumbling_brick_body_rates_with_exact_unit_conversion():
     """Check-case 2 with the README's US-unit inertia converted exactly: the rates match both
     simulations to 1e-8 deg/s (measured ~1e-10; the README quotes ~1e-9 for exact integration)."""
@@ -252,6 +253,7 @@ def test_non_positive_timestep_rejected():
             mjheli.ReferenceModel(timestep=dt)
 
 
+@pytest.mark.agreement
 def test_derivatives_match_section_3_equations():
     """Section 3 (4.24)-(4.28): derivatives() equals the equations written out here, with the
     rotor wrench of evaluate_rotor, at an arbitrary state."""

@@ -16,6 +16,8 @@ from scipy.optimize import brentq
 import mjheli
 from mjheli import rotor
 
+pytestmark = pytest.mark.agreement  # equation checks: run compiled and with NUMBA_DISABLE_JIT=1
+
 P = mjheli.R50
 MG = P.m * P.g  # 435.407 N
 HOVER = dict(u=0.0, v=0.0, w=0.0, beta_1s=0.0, beta_1c=0.0)

@@ -1,0 +1,124 @@
+"""The MuJoCo plant flown as a batch: `mujoco.rollout` with the native callback, sample by sample.
+
+Every 20 ms sample the compiled controller (`update_into`) commands all flights that are still
+flying, and one rollout advances them by the sample's physics steps on all cores, each with its
+own model (mass and inertia) and its own block of rotor parameters through `userdata`. Flights
+whose native callback reported a failure drop out with their outcome; the rest go on. Used by
+`mjheli.batch.fly_batch(plant="mujoco")`.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from numba import prange
+
+from . import native, plant
+from .closed_loop import MEASURED, note_sample, note_saturation, pick_design, stack_designs
+from .compiled import OK, kernel, parallel_kernel
+from .controller import SAMPLE_TIME, update_into
+from .errors import InputError
+from .mujoco_state import from_mujoco, to_mujoco
+
+_FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_USERDATA)
+
+
+def _offset(model: mujoco.MjModel, component: mujoco.mjtState) -> int:
+    """Where `component` starts inside a full-physics state vector (components in bit order)."""
+    below = (int(component) - 1) & _FULL
+    return mujoco.mj_stateSize(model, below)
+
+
+@parallel_kernel
+def _command_all(designs, design_of, vectors, q, active, x_hat, x_i, k, commanded, applied, states, largest, entered, saturated):
+    """For each active flight: its 16-state from the rollout state vector, the sample's
+    book-keeping, and the controller's command."""
+    measurement = np.empty((active.shape[0], 7))
+    for j in prange(active.shape[0]):
+        i = active[j]
+        vector = vectors[j]
+        from_mujoco(vector[q[0] : q[0] + 7], vector[q[1] : q[1] + 6], vector[q[2] : q[2] + 4], states[i])
+        entered[i] = note_sample(states[i], k, largest[i], entered[i])
+        for m in range(7):
+            measurement[j, m] = states[i, MEASURED[m]]
+        update_into(pick_design(designs, design_of[i]), x_hat[i], x_i[i], k > 0, measurement[j], commanded[i], applied[i])
+        note_saturation(commanded[i], applied[i], saturated[i])
+
+
+@kernel
+def _full_state(state, qpos, qvel, act):
+    to_mujoco(state, qpos, qvel, act)
+
+
+def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timestep) -> tuple[np.ndarray, list[str]]:
+    """The outcome table of `mjheli.closed_loop.fly_batch_kernel`, flown on the MuJoCo plant, and
+    the warnings MuJoCo gave while it ran (about flights that then failed)."""
+    if not plant._native_installed():
+        raise InputError(
+            "the MuJoCo batch needs the native control callback, which is off here "
+            f"({native.failure() or 'a control callback of your own is installed'}); use plant='reference'"
+        )
+    count = len(starts)
+    models: dict[int, mujoco.MjModel] = {}
+    for p in parameter_sets:
+        models.setdefault(id(p), plant.load_model(p, timestep))
+    flight_models = [models[id(p)] for p in parameter_sets]
+    body = flight_models[0].body(plant.BODY).id
+    blocks = [native.block_for(p.vector, body, True) for p in parameter_sets]  # kept alive for the callback
+    tags = np.array([native.tag(block) for block in blocks])
+
+    scratch = mujoco.MjData(flight_models[0])
+    size = mujoco.mj_stateSize(flight_models[0], _FULL)
+    q = np.array([_offset(flight_models[0], c) for c in (mujoco.mjtState.mjSTATE_QPOS, mujoco.mjtState.mjSTATE_QVEL,
+                                                        mujoco.mjtState.mjSTATE_ACT)], dtype=np.int64)
+    vectors = np.empty((count, size))
+    for i, start in enumerate(starts):
+        mujoco.mj_resetData(flight_models[i], scratch)
+        _full_state(start, scratch.qpos, scratch.qvel, scratch.act)
+        mujoco.mj_getState(flight_models[i], scratch, vectors[i], _FULL)
+
+    unique = list({id(d): d for d in flight_designs}.values())
+    design_of = np.array([[id(u) for u in unique].index(id(d)) for d in flight_designs], dtype=np.int64)
+    designs = stack_designs(unique)
+    x_hat, x_i = np.zeros((count, unique[0].arrays.Phi.shape[0])), np.zeros((count, unique[0].arrays.L_i.shape[1]))
+    commanded, applied, states = np.empty((count, 4)), np.empty((count, 4)), np.empty((count, 16))
+    outcome = np.zeros((count, 39))
+    largest, saturated, final = outcome[:, 3:19], outcome[:, 19:23], outcome[:, 23:39]
+    entered = np.full(count, -1, dtype=np.int64)
+    samples = np.full(count, n_rows)
+    active = np.arange(count)
+    threads = os.cpu_count() or 1
+    datas = [mujoco.MjData(flight_models[0]) for _ in range(threads)]
+    control = np.zeros((count, 1, flight_models[0].nu + native.USERDATA_SIZE))
+    control[:, 0, flight_models[0].nu :] = tags
+    messages: list[str] = []
+    plant.batch_warnings.append(messages)
+    with mujoco.rollout.Rollout(nthread=threads) as runner:
+        for k in range(n_rows):
+            _command_all(designs, design_of, vectors[active], q, active, x_hat, x_i, k, commanded, applied, states,
+                         largest, entered, saturated)
+            if k == n_rows - 1 or not len(active):
+                break
+            control[active, 0, :4] = applied[active]
+            rolled, _ = runner.rollout([flight_models[i] for i in active], datas, vectors[active], control[active],
+                                       control_spec=_CONTROL, nstep=n_steps)
+            vectors[active] = rolled[:, -1, :]
+            failed = [i for i in active if blocks[i][native.STATUS] != OK]
+            for i in failed:
+                block = blocks[i]
+                outcome[i, 0], outcome[i, 1] = block[native.STATUS], k
+                from_mujoco(block[native.QPOS], block[native.QVEL], block[native.ACT], final[i])
+                samples[i] = k + 1
+            if failed:
+                active = np.array([i for i in active if blocks[i][native.STATUS] == OK], dtype=np.int64)
+    plant.batch_warnings.remove(messages)
+    for i in active:
+        final[i] = states[i]
+    saturated /= samples[:, None]
+    outcome[:, 2] = np.where((outcome[:, 0] == OK) & (entered >= 0), entered * SAMPLE_TIME, -1.0)
+    outcome[active, 1] = n_rows
+    return outcome, messages

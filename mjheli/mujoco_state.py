@@ -1,0 +1,46 @@
+"""The 16-entry state of `mjheli.state` and MuJoCo's qpos (7), qvel (6) and act (4) of the free body.
+
+MuJoCo's world is NED turned 180 deg about x and its body frame FLU (docs/model.md section 1):
+vectors change by negating y and z, and the free joint's linear qvel is world-frame velocity.
+Kernels, so that the plant and the MuJoCo batch convert with the same code.
+"""
+
+from __future__ import annotations
+
+from .compiled import kernel
+from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
+
+
+@kernel
+def quaternion_matrix(qw, qx, qy, qz):
+    """Row-major rotation matrix of a unit quaternion, in the form of MuJoCo's mju_quat2Mat."""
+    q00, q01, q02, q03 = qw * qw, qw * qx, qw * qy, qw * qz
+    q11, q12, q13 = qx * qx, qx * qy, qx * qz
+    q22, q23, q33 = qy * qy, qy * qz, qz * qz
+    return (
+        q00 + q11 - q22 - q33, 2.0 * (q12 - q03), 2.0 * (q13 + q02),
+        2.0 * (q12 + q03), q00 - q11 + q22 - q33, 2.0 * (q23 - q01),
+        2.0 * (q13 - q02), 2.0 * (q23 + q01), q00 - q11 - q22 + q33,
+    )
+
+
+@kernel
+def from_mujoco(qpos, qvel, act, out):
+    """Writes the 16-state (NED position, FRD velocity, Euler angles, FRD rates, flybar) into `out`."""
+    m = quaternion_matrix(qpos[3], qpos[4], qpos[5], qpos[6])  # FLU -> MuJoCo world
+    out[0], out[1], out[2] = flip_yz(qpos[0], qpos[1], qpos[2])
+    out[3], out[4], out[5] = flip_yz(*rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), qvel[0], qvel[1], qvel[2]))
+    out[6], out[7], out[8] = quaternion_to_euler(*quaternion_ned_to_mujoco(qpos[3], qpos[4], qpos[5], qpos[6]))
+    out[9], out[10], out[11] = flip_yz(qvel[3], qvel[4], qvel[5])
+    out[12], out[13], out[14], out[15] = act[0], act[1], act[2], act[3]
+
+
+@kernel
+def to_mujoco(state, qpos, qvel, act):
+    """Writes a 16-state into MuJoCo's qpos, qvel and act of the free body."""
+    phi, theta, psi = state[6], state[7], state[8]
+    qpos[0], qpos[1], qpos[2] = flip_yz(state[0], state[1], state[2])
+    qpos[3], qpos[4], qpos[5], qpos[6] = quaternion_ned_to_mujoco(*euler_to_quaternion(phi, theta, psi))
+    qvel[0], qvel[1], qvel[2] = flip_yz(*rotate(body_to_earth(phi, theta, psi), state[3], state[4], state[5]))
+    qvel[3], qvel[4], qvel[5] = flip_yz(state[9], state[10], state[11])
+    act[0], act[1], act[2], act[3] = state[12], state[13], state[14], state[15]
