@@ -22,9 +22,12 @@ from .compiled import kernel
 @kernel
 def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
     """R_sb(phi, theta, psi): body FRD vector -> earth NED vector (4.8), row-major."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
+    return body_to_earth_of(math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi))
+
+
+@kernel
+def body_to_earth_of(sf: float, cf: float, st: float, ct: float, sp: float, cp: float) -> tuple[float, ...]:
+    """R_sb from the sines and cosines of phi, theta, psi (for kernels that have them already)."""
     return (
         ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp,
         ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp,

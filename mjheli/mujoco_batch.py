@@ -14,11 +14,10 @@ import os
 import mujoco
 import mujoco.rollout
 import numpy as np
-from numba import prange
 
 from . import native, plant
 from .closed_loop import MEASURED, note_sample, note_saturation, pick_design, stack_designs
-from .compiled import OK, kernel, parallel_kernel
+from .compiled import OK, kernel
 from .controller import SAMPLE_TIME, update_into
 from .errors import InputError
 from .mujoco_state import from_mujoco, to_mujoco
@@ -33,12 +32,13 @@ def _offset(model: mujoco.MjModel, component: mujoco.mjtState) -> int:
     return mujoco.mj_stateSize(model, below)
 
 
-@parallel_kernel
+@kernel
 def _command_all(designs, design_of, vectors, q, active, x_hat, x_i, k, commanded, applied, states, largest, entered, saturated):
     """For each active flight: its 16-state from the rollout state vector, the sample's
-    book-keeping, and the controller's command."""
+    book-keeping, and the controller's command. Serial on purpose: a parallel region's idle
+    threads would compete with the rollout's for the cores."""
     measurement = np.empty((active.shape[0], 7))
-    for j in prange(active.shape[0]):
+    for j in range(active.shape[0]):
         i = active[j]
         vector = vectors[j]
         from_mujoco(vector[q[0] : q[0] + 7], vector[q[1] : q[1] + 6], vector[q[2] : q[2] + 4], states[i])

@@ -35,7 +35,7 @@ from mujoco.introspect import ast_nodes, structs
 from numba import types
 from numba.core.extending import intrinsic
 
-from .compiled import JIT_DISABLED, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE
+from .compiled import JIT_DISABLED, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, kernel
 from .mujoco_rotor import mujoco_stage
 
 MAGIC = 7052491500.0  # tags an mjheli plant's userdata; exactly representable
@@ -85,8 +85,8 @@ def c_struct(name: str) -> type:
 
 
 _DATA, _MODEL = c_struct("mjData"), c_struct("mjModel")
-# Offsets become compile-time constants of the callback, which is compiled in each process (never
-# cached), so another MuJoCo wheel can never meet offsets compiled for an older one.
+# The offsets of this MuJoCo's structs: constants of the thin cfunc wrapper, compiled in each
+# process (never cached), so another MuJoCo wheel can never meet offsets compiled for an older one.
 O_TIME, O_QPOS, O_QVEL, O_ACT = _DATA.time.offset, _DATA.qpos.offset, _DATA.qvel.offset, _DATA.act.offset
 O_CTRL, O_XMAT, O_XFRC, O_USERDATA = _DATA.ctrl.offset, _DATA.xmat.offset, _DATA.xfrc_applied.offset, _DATA.userdata.offset
 O_NUSERDATA = _MODEL.nuserdata.offset
@@ -154,39 +154,48 @@ def _as_double_pointer(typingctx, address):
     return types.CPointer(types.float64)(types.int64), codegen
 
 
+@kernel
+def native_control(m, d, o_nuserdata, o_userdata, o_time, o_qpos, o_qvel, o_act, o_ctrl, o_xmat, o_xfrc):
+    """The callback's work on the raw mjModel* m and mjData* d, with the field offsets as
+    arguments, so that this compiled code can be cached and never holds a layout itself."""
+    if _load_int64(m, o_nuserdata) < USERDATA_SIZE:
+        return
+    tag = numba.carray(_load_pointer(d, o_userdata), USERDATA_SIZE)
+    if tag[0] != MAGIC:
+        return  # not a plant's data: MuJoCo's compiler scratch, a user's model
+    block = numba.carray(_as_double_pointer(np.int64(tag[1])), np.int64(tag[2]))
+    qpos, qvel = numba.carray(_load_pointer(d, o_qpos), 7), numba.carray(_load_pointer(d, o_qvel), 6)
+    act = numba.carray(_load_pointer(d, o_act), 4)
+    finite = True
+    for value in qpos:
+        finite = finite and math.isfinite(value)
+    for value in qvel:
+        finite = finite and math.isfinite(value)
+    for value in act:
+        finite = finite and math.isfinite(value)
+    status = OK if finite else NOT_FINITE
+    body = np.int64(block[BODY])
+    xfrc = numba.carray(_load_pointer(d, o_xfrc), 6 * (body + 1))[6 * body :]
+    if status == OK and block[ROTOR] != 0.0:
+        ctrl = numba.carray(_load_pointer(d, o_ctrl), 8)
+        xmat = numba.carray(_load_pointer(d, o_xmat), 9 * (body + 1))[9 * body :]
+        if not mujoco_stage(block[PARAMS:], qvel, xmat, act, ctrl[0:4], xfrc, ctrl[4:8]):
+            status = ROTOR_DID_NOT_CONVERGE
+    if status != OK:
+        if block[STATUS] == OK:  # keep the first failure: time and stage state
+            block[STATUS] = status
+            block[TIME] = _load_double(d, o_time)
+            block[2:9], block[9:15], block[15:19] = qpos, qvel, act
+        for i in range(6):
+            xfrc[i] = 0.0  # no rotor from a failed stage; the plant raises after the step
+
+
 def _make_callback():
-    """Compile the cfunc (about 0.3 s; its kernels come from numba's cache)."""
+    """The cfunc: a thin wrapper, compiled in each process (a fraction of a second), that holds
+    this MuJoCo's offsets as constants and calls the cached `native_control`."""
+
     def control(m, d):
-        if _load_int64(m, O_NUSERDATA) < USERDATA_SIZE:
-            return
-        tag = numba.carray(_load_pointer(d, O_USERDATA), USERDATA_SIZE)
-        if tag[0] != MAGIC:
-            return  # not a plant's data: MuJoCo's compiler scratch, a user's model
-        block = numba.carray(_as_double_pointer(np.int64(tag[1])), np.int64(tag[2]))
-        qpos, qvel = numba.carray(_load_pointer(d, O_QPOS), 7), numba.carray(_load_pointer(d, O_QVEL), 6)
-        act = numba.carray(_load_pointer(d, O_ACT), 4)
-        finite = True
-        for value in qpos:
-            finite = finite and math.isfinite(value)
-        for value in qvel:
-            finite = finite and math.isfinite(value)
-        for value in act:
-            finite = finite and math.isfinite(value)
-        status = OK if finite else NOT_FINITE
-        body = np.int64(block[BODY])
-        xfrc = numba.carray(_load_pointer(d, O_XFRC), 6 * (body + 1))[6 * body :]
-        if status == OK and block[ROTOR] != 0.0:
-            ctrl = numba.carray(_load_pointer(d, O_CTRL), 8)
-            xmat = numba.carray(_load_pointer(d, O_XMAT), 9 * (body + 1))[9 * body :]
-            if not mujoco_stage(block[PARAMS:], qvel, xmat, act, ctrl[0:4], xfrc, ctrl[4:8]):
-                status = ROTOR_DID_NOT_CONVERGE
-        if status != OK:
-            if block[STATUS] == OK:  # keep the first failure: time and stage state
-                block[STATUS] = status
-                block[TIME] = _load_double(d, O_TIME)
-                block[2:9], block[9:15], block[15:19] = qpos, qvel, act
-            for i in range(6):
-                xfrc[i] = 0.0  # no rotor from a failed stage; the plant raises after the step
+        native_control(m, d, O_NUSERDATA, O_USERDATA, O_TIME, O_QPOS, O_QVEL, O_ACT, O_CTRL, O_XMAT, O_XFRC)
 
     return numba.cfunc(types.void(types.voidptr, types.voidptr), error_model="numpy")(control)
 

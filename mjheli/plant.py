@@ -40,7 +40,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from . import native
+from . import native as native_callback
 from .compiled import OK, ROTOR_DID_NOT_CONVERGE
 from .errors import RotorConvergenceError
 from .mujoco_rotor import mujoco_stage
@@ -70,7 +70,7 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    spec.nuserdata = native.USERDATA_SIZE
+    spec.nuserdata = native_callback.USERDATA_SIZE
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
     with _lock:
         installed = mujoco.get_mjcb_control()
@@ -90,15 +90,18 @@ class MujocoPlant:
     State and inputs as in `mjheli.state`; `state` reports Euler angles, but the attitude is a
     quaternion inside, so theta = +-pi/2 is flown (the reported phi, psi split is then
     arbitrary). With ``rotor=False`` the rotors are removed (no rotor wrench, control rotor at
-    rest). `model` and `data` are MuJoCo's, for viewers and tests.
+    rest). With ``native=False`` it always uses the Python control callback (the same kernel;
+    slower), otherwise the native one where available. `model` and `data` are MuJoCo's, for
+    viewers and tests.
     """
 
     name = "mujoco"
 
-    def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
+    def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True, native: bool = True):
         self.params = params
         self.timestep = checked_timestep(timestep)
         self.rotor = rotor
+        self.native = native  # False: always the Python callback (same kernel; for comparison and debugging)
         self.model = load_model(params, self.timestep)
         self.data = mujoco.MjData(self.model)
         body = self.model.body(BODY).id
@@ -108,8 +111,8 @@ class MujocoPlant:
         self._xmat, self._xfrc = d.xmat[body], d.xfrc_applied[body]
         self._pilot, self._rates = d.ctrl[PILOT_INPUTS], d.ctrl[CONTROL_ROTOR_RATES]
         self._warnings = d.warning.number
-        self._block = native.block_for(params.vector, body, rotor)  # what the native callback reads
-        self._tag = np.array(native.tag(self._block))  # written before each call: resets clear userdata
+        self._block = native_callback.block_for(params.vector, body, rotor)  # what the native callback reads
+        self._tag = np.array(native_callback.tag(self._block))  # written before each call: resets clear userdata
         self.reset(np.zeros(16))
 
     @property
@@ -140,10 +143,10 @@ class MujocoPlant:
         inputs = checked_inputs(inputs, self.params.input_limits)
         count = checked_step_count(n)
         m, d = self.model, self.data
-        if _native_installed():
+        if self.native and _native_installed():
             self._pilot[:] = inputs
             d.userdata[:] = self._tag
-            self._block[native.STATUS] = OK
+            self._block[native_callback.STATUS] = OK
             _local.messages.clear()
             _local.collecting = True
             try:
@@ -161,10 +164,10 @@ class MujocoPlant:
     def forward(self, inputs) -> None:
         """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
         inputs = checked_inputs(inputs)
-        if _native_installed():
+        if self.native and _native_installed():
             self._pilot[:] = inputs
             self.data.userdata[:] = self._tag
-            self._block[native.STATUS] = OK
+            self._block[native_callback.STATUS] = OK
             mujoco.mj_forward(self.model, self.data)
             self._check_native()
         else:
@@ -193,7 +196,7 @@ class MujocoPlant:
         """After an mj_step under the native callback: the first failure it recorded, if any,
         named at its own time and stage state, else the usual check."""
         block = self._block
-        status = block[native.STATUS]
+        status = block[native_callback.STATUS]
         if status == OK:
             self._check()
             return
@@ -204,11 +207,12 @@ class MujocoPlant:
         )
         cause = "; ".join([cause, *self._warned()])
         state = np.empty(16)
-        from_mujoco(block[native.QPOS], block[native.QVEL], block[native.ACT], state)
-        detail = f"stage qpos = {block[native.QPOS].tolist()}, qvel = {block[native.QVEL].tolist()}, act = {block[native.ACT].tolist()}"
+        from_mujoco(block[native_callback.QPOS], block[native_callback.QVEL], block[native_callback.ACT], state)
+        qpos, qvel, act = (block[part].tolist() for part in (native_callback.QPOS, native_callback.QVEL, native_callback.ACT))
+        detail = f"stage qpos = {qpos}, qvel = {qvel}, act = {act}"
         if _local.messages:
             detail += "; MuJoCo said: " + " | ".join(_local.messages)
-        raise divergence(self.name, float(block[native.TIME]), state, cause=cause, detail=detail)
+        raise divergence(self.name, float(block[native_callback.TIME]), state, cause=cause, detail=detail)
 
     def _apply_rotor(self) -> None:
         """The control callback: rotor wrench and control-rotor rates at this integrator stage."""
@@ -309,7 +313,7 @@ _checked: list[bool] = []  # [True] once the native callback passed its start-up
 
 def _native_pointer():
     """The installable pointer of the native callback, or None where there is none."""
-    compiled = native.callback()
+    compiled = native_callback.callback()
     return None if compiled is None else compiled.ctypes
 
 
@@ -324,7 +328,7 @@ def _native_installed() -> bool:
             try:
                 _self_test(pointer)
             except AssertionError as error:
-                native.disable(str(error))
+                native_callback.disable(str(error))
                 return False
             _checked.append(True)
         installed = mujoco.get_mjcb_control()
@@ -340,7 +344,7 @@ def _self_test(pointer) -> None:
     one on a few random states (wrench and flybar rates equal to 1e-12), then a failure
     reported through the block."""
     plants = [MujocoPlant(), MujocoPlant()]
-    native.verify(plants[0].model, plants[0].data)
+    native_callback.verify(plants[0].model, plants[0].data)
     rng = np.random.default_rng(835)
     installed = mujoco.get_mjcb_control()
     try:
@@ -361,6 +365,6 @@ def _self_test(pointer) -> None:
         plants[0]._qvel[0] = math.nan
         mujoco.set_mjcb_control(pointer)
         mujoco.mj_forward(plants[0].model, plants[0].data)
-        assert plants[0]._block[native.STATUS] != OK, "the native callback did not report a non-finite state"
+        assert plants[0]._block[native_callback.STATUS] != OK, "the native callback did not report a non-finite state"
     finally:
         mujoco.set_mjcb_control(installed)

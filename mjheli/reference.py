@@ -81,13 +81,16 @@ def rk4_steps(pv, with_rotor, state, u, h, n, max_turn, failed):
             status = _stage(pv, with_rotor, failed, u, k4)
         if status != OK:
             return status, step
+        finite = True
         for i in range(16):
             new[i] = state[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        failed[:] = new
-        if not np.all(np.isfinite(new)):
+            finite = finite and math.isfinite(new[i])
+        if not finite:
+            failed[:] = new
             return NOT_FINITE, step
         rate = math.sqrt(new[9] ** 2 + new[10] ** 2 + new[11] ** 2)
         if h * rate * (1.0 / abs(math.cos(new[7])) - 1.0) > max_turn:
+            failed[:] = new
             return EULER_SINGULAR, step
         state[:] = new
     return OK, n

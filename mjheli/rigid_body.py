@@ -12,7 +12,7 @@ import numpy as np
 
 from .compiled import kernel
 from .errors import EulerSingularityError
-from .frames import body_to_earth, rotate
+from .frames import body_to_earth_of, rotate
 from .params import PARAM_INDEX, Params
 
 # |cos(theta)| below this is the 3-2-1 singularity itself (|theta| within ~1e-6 rad of pi/2):
@@ -26,9 +26,14 @@ _I_XX, _I_YY, _I_ZZ = PARAM_INDEX["I_xx"], PARAM_INDEX["I_yy"], PARAM_INDEX["I_z
 @kernel
 def weight_in_body(pv, phi, theta):
     """Weight in the body frame, m g (-sin theta, sin phi cos theta, cos phi cos theta) (5.9)."""
+    return weight_of(pv, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta))
+
+
+@kernel
+def weight_of(pv, sf, cf, st, ct):
+    """`weight_in_body` from the sines and cosines of phi and theta."""
     mg = pv[_M] * pv[_G]
-    ct = math.cos(theta)
-    return -mg * math.sin(theta), mg * math.sin(phi) * ct, mg * math.cos(phi) * ct
+    return -mg * st, mg * sf * ct, mg * cf * ct
 
 
 @kernel
@@ -44,9 +49,13 @@ def euler_equations(pv, p, q, r, L, M, N):
 @kernel
 def euler_kinematics(phi, theta, p, q, r):
     """(phi', theta', psi') from body rates (4.26); not defined where cos(theta) = 0."""
-    ct = math.cos(theta)
-    sf, cf = math.sin(phi), math.cos(phi)
-    tt = math.sin(theta) / ct
+    return euler_kinematics_of(math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), p, q, r)
+
+
+@kernel
+def euler_kinematics_of(sf, cf, st, ct, p, q, r):
+    """`euler_kinematics` from the sines and cosines of phi and theta."""
+    tt = st / ct
     return p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct
 
 
@@ -58,14 +67,15 @@ def body_derivatives(pv, s, f_x, f_y, f_z, L, M, N, out):
     (4.25) u' = f_x/m - q w + r v (and cyclic), (4.26) Euler rates, (4.27) Euler's equations,
     and the earth-frame velocity R_sb (u, v, w).
     """
-    u, v, w, phi, theta, psi, p, q, r = s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11]
-    g_x, g_y, g_z = weight_in_body(pv, phi, theta)
+    u, v, w, p, q, r = s[3], s[4], s[5], s[9], s[10], s[11]
+    sf, cf, st, ct, sp, cp = math.sin(s[6]), math.cos(s[6]), math.sin(s[7]), math.cos(s[7]), math.sin(s[8]), math.cos(s[8])
+    g_x, g_y, g_z = weight_of(pv, sf, cf, st, ct)
     inv_m = 1.0 / pv[_M]
-    out[0], out[1], out[2] = rotate(body_to_earth(phi, theta, psi), u, v, w)
+    out[0], out[1], out[2] = rotate(body_to_earth_of(sf, cf, st, ct, sp, cp), u, v, w)
     out[3] = (f_x + g_x) * inv_m - q * w + r * v
     out[4] = (f_y + g_y) * inv_m + p * w - r * u
     out[5] = (f_z + g_z) * inv_m - p * v + q * u
-    out[6], out[7], out[8] = euler_kinematics(phi, theta, p, q, r)
+    out[6], out[7], out[8] = euler_kinematics_of(sf, cf, st, ct, p, q, r)
     out[9], out[10], out[11] = euler_equations(pv, p, q, r, L, M, N)
 
 

@@ -78,7 +78,7 @@ def _inflow_map(pv, u, v, w_r, theta_0, v_i, dw_r):
     thrust = (w_r + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0 - v_i) * k_thrust  # (6.1), (6.7)
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
     t = thrust / two_rho_a
-    root = math.hypot(half_vhat2, t)
+    root = math.sqrt(half_vhat2 * half_vhat2 + t * t)
     g2 = max(root - half_vhat2, 0.0)  # (6.2): v_i^2, >= 0 up to rounding
     g = math.sqrt(g2)
     if g == 0.0:
@@ -117,7 +117,8 @@ def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
         if not low < v_new < high:
             v_new = 0.5 * (low + high) if high < math.inf else 2.0 * v_i + 1.0
         if abs(v_new - v_i) <= _TOLERANCE * (1.0 + v_i):
-            return _inflow_map(pv, u, v, w_r0 + dw_r * v_new, theta_0, v_new, dw_r)[0], v_new, True
+            thrust = (w_r0 + dw_r * v_new + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0 - v_new) * pv[_THRUST_CONSTANT]  # (6.1)
+            return thrust, v_new, True
         v_i = v_new
     return math.nan, math.nan, False
 
@@ -141,7 +142,8 @@ def main_rotor(pv, u, v, w, p, q, A_MR, B_MR, theta_0):
 @kernel
 def drag(pv, T):
     """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
-    return -(pv[_A_Q] * abs(T) ** 1.5 + pv[_B_Q])
+    magnitude = abs(T)
+    return -(pv[_A_Q] * magnitude * math.sqrt(magnitude) + pv[_B_Q])
 
 
 @kernel

@@ -1,43 +1,54 @@
-"""Speed of the MuJoCo plant against a bare mj_step and the reference model, and what it spends.
+"""Speed of the plants, the compiled flights and the batches, as ratios to a bare mj_step.
 
-    python scripts/bench.py [--steps N] [--flight SECONDS]
+    python scripts/bench.py [--steps N] [--flight SECONDS] [--batch N] [--batch-seconds S]
 
-One run measures, on the same hover trim: a bare `mj_step` of the plant's model (no control
-callback: MuJoCo's own cost), a plant step (RK4, rotor at each of the 4 stages), a plant step
-with MuJoCo's Euler integrator in its place (the measured alternative, rotor once a step), a
-reference-model step, one `rotor_step` call, and the real-time factor of a whole flight at
-1 kHz (``step(inputs, n)``). Each figure is the best of a few repeats, to shed other load.
+Everything is timed in one run on the same machine, each figure the best of a few repeats, and
+reported per 1 ms physics step as a ratio to the baseline: a bare RK4 `mj_step` of the plant's
+own model with no control callback, run in C (`mj_step(model, data, nstep)`). The targets are
+those of the compiled-physics issue:
 
-It then times what ``mjheli fly`` does after the flight: a closed-loop flight (`flight.fly`,
-MuJoCo plant, derived design, Table 11.5 case CASE, --flight seconds), the reference model's
-replay of its inputs (reported on its own: a second simulation, not logging), and the rerun
-logging of both (`recording.save_recording` to a .rrd file, and `log_flight` to an in-memory
-stream). The issue's target: logging adds at most 20 % to the flight's time.
+    MuJoCo plant step, Python callback (compiled rotor)         <= 2.5 x bare
+    MuJoCo plant step, native callback                          <= 1.3 x bare
+    reference model closed-loop flight, per step                <= 0.15 x bare
+    batch of --batch flights (reference model), per flight-step <= 0.10 x bare, all cores
+    MuJoCo batch of --batch flights, per flight-step            <= 0.7 x bare, all cores
+
+It also times what `mjheli fly` does around the flight: the reference replay of its inputs and
+the rerun logging (target: at most 20 % of the flight), and how long `mjheli fly` takes to start
+flying in a fresh process (target: 2 s with the compiled kernels in their cache).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
-from mjheli import ReferenceModel, trim
+from mjheli import MujocoPlant, ReferenceModel, trim
+from mjheli.batch import fly_batch
 from mjheli.cli import DEFAULT_CASE
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
-from mjheli.helicopter import rotor_step
-from mjheli.params import R50
-from mjheli.plant import MujocoPlant
 from mjheli.recording import log_flight, new_stream, save_recording
-from mjheli.state import CONTROL_ROTOR, RATES, VELOCITY
 
 REPEATS = 3
 CASE = DEFAULT_CASE  # the `mjheli fly` default: every axis moves
-LOGGING_TARGET = 0.20  # logging may add at most 20 % to a run's time (the issue)
+TARGETS = {  # ratio to a bare mj_step, per physics step (per flight-step for the batches)
+    "plant_python_callback": 2.5,
+    "plant_native_callback": 1.3,
+    "reference_closed_loop": 0.15,
+    "batch": 0.10,
+    "mujoco_batch": 0.7,
+}
+LOGGING_TARGET = 0.20  # logging may add at most 20 % to a run's time
+STARTUP_TARGET_S = 2.0
 
 
 def _best_s(action) -> float:
@@ -50,24 +61,27 @@ def _best_s(action) -> float:
     return best
 
 
-def _best_us(action, count: int) -> float:
-    """Microseconds per call of `action()`, best of REPEATS runs of `count` calls."""
+def _bare_step_us(steps: int) -> float:
+    """A bare RK4 mj_step of the plant's model in C, no control callback installed."""
+    plant = MujocoPlant()
+    plant.reset(trim().state)
+    installed = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(None)
+    try:
+        return _best_s(lambda _: mujoco.mj_step(plant.model, plant.data, steps)) / steps * 1e6
+    finally:
+        mujoco.set_mjcb_control(installed)
 
-    def calls(_: int) -> None:
-        for _ in range(count):
-            action()
 
-    return _best_s(calls) / count * 1e6
-
-
-def _log_in_memory(trajectory, reference_states) -> None:
-    stream = new_stream()  # no sink: rerun buffers in memory
-    log_flight(stream, trajectory, {"reference": reference_states})
-    stream.flush()
+def _startup_s() -> float:
+    """Wall time of `mjheli fly --headless --duration 0.02` in a fresh process (kernels cached)."""
+    command = [sys.executable, "-m", "mjheli.cli", "fly", "--headless", "--duration", "0.02"]
+    subprocess.run(command, check=True, capture_output=True, timeout=600)  # fills the cache if it is cold
+    return _best_s(lambda _: subprocess.run(command, check=True, capture_output=True, timeout=600))
 
 
 def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
-    """Wall seconds of a closed-loop flight, its reference replay and its rerun logging."""
+    """Wall seconds of a closed-loop MuJoCo flight, its reference replay and its rerun logging."""
     controller = HoverController("derived")
     plant, reference = make_plant("mujoco"), make_plant("reference")
     start_state = initial_state(SCENARIOS[case].offsets)
@@ -76,118 +90,106 @@ def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
     trajectory = flown[-1]
     replayed = []
     replay_wall = _best_s(lambda _: replayed.append(replay(reference, trajectory)))
-    reference_states = replayed[-1]
+    replays = {"reference": replayed[-1]}
     with tempfile.TemporaryDirectory() as folder:
         paths = [Path(folder) / f"bench{i}.rrd" for i in range(REPEATS)]
-        save_wall = _best_s(lambda i: save_recording(trajectory, {"reference": reference_states}, paths[i]))
-        rrd_bytes = paths[0].stat().st_size
-    memory_wall = _best_s(lambda _: _log_in_memory(trajectory, reference_states))
+        save_wall = _best_s(lambda i: save_recording(trajectory, replays, paths[i]))
+    memory_wall = _best_s(lambda _: log_flight(new_stream(), trajectory, replays))
     return {
         "logging_case": case,
         "logging_samples": len(trajectory.time),
         "closed_loop_flight_wall_s": flight_wall,
         "closed_loop_real_time_factor": flight / flight_wall,
         "reference_replay_wall_s": replay_wall,
-        "replay_share_of_flight": replay_wall / flight_wall,
         "save_recording_wall_s": save_wall,
         "log_in_memory_wall_s": memory_wall,
-        "recording_bytes": rrd_bytes,
         "logging_share_of_flight": save_wall / flight_wall,
-        "in_memory_logging_share_of_flight": memory_wall / flight_wall,
     }
 
 
-def run(steps: int = 3000, flight: float = 20.0, case: int = CASE) -> dict[str, float]:
-    """The timings in microseconds per call, their ratios, the flight's real-time factor and the
-    logging overhead of `run_logging` (a closed-loop flight of `flight` s from Table 11.5 `case`)."""
-    if steps < 3 or not (math.isfinite(flight) and flight > 0.0):
-        raise ValueError(f"need steps >= 3 and a positive finite flight, got steps={steps}, flight={flight}")
+def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_seconds: float = 5.0,
+        case: int = CASE, startup: bool = True) -> dict[str, float]:
+    """The timings [us per physics step, per flight-step for batches], their ratios to the bare
+    step, and the logging and start-up figures."""
+    if steps < 3 or batch < 1 or not (math.isfinite(flight) and flight > 0.0 and batch_seconds > 0.0):
+        raise ValueError(f"need steps >= 3, batch >= 1 and positive flights, got {steps}, {batch}, {flight}, {batch_seconds}")
     hover = trim()
-    inputs = hover.inputs.tolist()
+    bare = _bare_step_us(steps)
 
-    plant = MujocoPlant()
-    plant.reset(hover.state)
-    model, data = plant.model, plant.data
-    bare = _best_us(lambda: mujoco.mj_step(model, data), steps)  # no callback installed outside step()
+    timings = {}
+    for name, native in (("plant_python_callback", False), ("plant_native_callback", True)):
+        plant = MujocoPlant(native=native)
+        plant.reset(hover.state)
+        plant.step(hover.inputs, 10)
+        count = steps if native else max(3, steps // 4)
+        timings[name] = _best_s(lambda _, p=plant, c=count: p.step(hover.inputs, c)) / count * 1e6
 
-    plant.reset(hover.state)
-    plant_step = _best_us(lambda: plant.step(inputs), steps)
+    controller = HoverController("derived")
+    start = initial_state(SCENARIOS[case].offsets)
+    fly(ReferenceModel(), controller, start, 0.04)  # compiled before timing
+    loop_steps = round(flight / 0.001)
+    timings["reference_closed_loop"] = _best_s(lambda _: fly(ReferenceModel(), controller, start, flight)) / loop_steps * 1e6
 
-    euler = MujocoPlant()
-    euler.model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    euler.reset(hover.state)
-    euler_step = _best_us(lambda: euler.step(inputs), steps)
+    rng = np.random.default_rng(1)
+    starts = np.tile(trim().state, (batch, 1))
+    starts[:, 3:6] += rng.uniform(-3.0, 3.0, (batch, 3))
+    starts[:, 6:9] += rng.uniform(-0.3, 0.3, (batch, 3))
+    flight_steps = batch * round(batch_seconds / 0.001)
+    for name, plant_name in (("batch", "reference"), ("mujoco_batch", "mujoco")):
+        fly_batch(starts[:2], 0.04, plant=plant_name)  # compiled before timing
+        timings[name] = _best_s(lambda _, p=plant_name: fly_batch(starts, batch_seconds, plant=p)) / flight_steps * 1e6
 
-    reference = ReferenceModel()
-    reference.reset(hover.state)
-    reference_step = _best_us(lambda: reference.step(inputs), steps // 3)
-
-    s = hover.state.tolist()
-    body = (*s[VELOCITY], *s[RATES])
-    rotor = _best_us(lambda: rotor_step(R50, body, s[CONTROL_ROTOR], inputs), steps)
-
-    n = round(flight / plant.timestep)
-    plant.reset(hover.state)
-    start = time.perf_counter()
-    plant.step(inputs, n)
-    flight_wall = time.perf_counter() - start
-
-    return {
-        "bare_mj_step_us": bare,
-        "plant_step_us": plant_step,
-        "plant_euler_step_us": euler_step,
-        "reference_step_us": reference_step,
-        "rotor_step_us": rotor,
-        "plant_over_bare": plant_step / bare,
-        "plant_over_reference": plant_step / reference_step,
-        "rotor_share_of_plant_step": 4 * rotor / plant_step,
-        "flight_s": flight,
-        "flight_wall_s": flight_wall,
-        "real_time_factor": flight / flight_wall,
-        **run_logging(flight, case),
-    }
+    result: dict[str, float] = {"bare_mj_step_us": bare}
+    for name, us in timings.items():
+        result[f"{name}_us"] = us
+        result[f"{name}_over_bare"] = us / bare
+    result["reference_closed_loop_real_time_factor"] = 1e3 / timings["reference_closed_loop"]
+    result["batch_flights"] = batch
+    result["batch_seconds"] = batch_seconds
+    result.update(run_logging(flight, case))
+    if startup:
+        result["startup_s"] = _startup_s()
+    return result
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=3000, help="calls per timing, at least 3 (default 3000)")
-    parser.add_argument("--flight", type=float, default=20.0,
-                        help="flight length for the real-time factor and the logging overhead [s] (default 20)")
+    parser.add_argument("--steps", type=int, default=20000, help="physics steps per plant timing, at least 3 (default 20000)")
+    parser.add_argument("--flight", type=float, default=20.0, help="closed-loop flight length [s] (default 20)")
+    parser.add_argument("--batch", type=int, default=1000, help="flights per batch (default 1000)")
+    parser.add_argument("--batch-seconds", type=float, default=5.0, help="length of each batch flight [s] (default 5)")
+    parser.add_argument("--no-startup", action="store_true", help="leave out the start-up time of a fresh `mjheli fly`")
     parser.add_argument("--case", type=int, choices=sorted(SCENARIOS), default=CASE,
-                        help=f"Table 11.5 case of the logged flight (default {CASE})")
+                        help=f"Table 11.5 case of the closed-loop flights (default {CASE})")
     args = parser.parse_args(argv)
-    if args.steps < 3:
-        parser.error(f"--steps must be at least 3, got {args.steps}")
-    if not (math.isfinite(args.flight) and args.flight > 0.0):
-        parser.error(f"--flight must be positive and finite, got {args.flight}")
-    r = run(args.steps, args.flight, args.case)
-    print(f"bare mj_step (no callback)   {r['bare_mj_step_us']:8.1f} us")
-    print(f"plant step (RK4, 4 rotors)   {r['plant_step_us']:8.1f} us   {r['plant_over_bare']:.1f} x bare")
-    print(f"plant step, Euler (1 rotor)  {r['plant_euler_step_us']:8.1f} us")
-    print(f"reference step (RK4)         {r['reference_step_us']:8.1f} us   plant / reference {r['plant_over_reference']:.2f}")
-    print(f"rotor_step                   {r['rotor_step_us']:8.1f} us   4 calls = {r['rotor_share_of_plant_step']:.0%} of a plant step")
-    print(
-        f"{format(r['flight_s'], 'g') + ' s flight at 1 kHz':<29}{r['flight_wall_s']:8.2f} s wall   "
-        f"real-time factor {r['real_time_factor']:.1f} (target 100)"
-    )
-    print(
-        f"{'closed loop, case ' + str(r['logging_case']):<29}{r['closed_loop_flight_wall_s']:8.2f} s wall   "
-        f"real-time factor {r['closed_loop_real_time_factor']:.1f} ({r['logging_samples']} samples)"
-    )
-    print(
-        f"reference replay (no logging){r['reference_replay_wall_s']:8.2f} s wall   "
-        f"{r['replay_share_of_flight']:.0%} of the flight"
-    )
-    print(
-        f"save_recording (.rrd file)   {r['save_recording_wall_s']:8.3f} s wall   "
-        f"{r['recording_bytes'] / 1e6:.1f} MB"
-    )
-    print(f"log_flight (in memory)       {r['log_in_memory_wall_s']:8.3f} s wall")
-    share, verdict = r["logging_share_of_flight"], "within" if r["logging_share_of_flight"] <= LOGGING_TARGET else "OVER"
-    print(
-        f"logging overhead             {share:8.1%}  of the flight (target <= {LOGGING_TARGET:.0%}: {verdict}); "
-        f"in memory {r['in_memory_logging_share_of_flight']:.1%}"
-    )
+    if args.steps < 3 or args.batch < 1:
+        parser.error("--steps must be at least 3 and --batch at least 1")
+    if not (math.isfinite(args.flight) and args.flight > 0.0 and math.isfinite(args.batch_seconds) and args.batch_seconds > 0.0):
+        parser.error("--flight and --batch-seconds must be positive and finite")
+    r = run(args.steps, args.flight, args.batch, args.batch_seconds, args.case, startup=not args.no_startup)
+    print(f"{'bare RK4 mj_step (baseline)':<48}{r['bare_mj_step_us']:8.2f} us")
+    labels = {
+        "plant_python_callback": "MuJoCo plant step, Python callback",
+        "plant_native_callback": "MuJoCo plant step, native callback",
+        "reference_closed_loop": f"reference closed-loop flight, per step ({args.flight:g} s)",
+        "batch": f"batch of {args.batch} flights, per flight-step",
+        "mujoco_batch": f"MuJoCo batch of {args.batch} flights, per flight-step",
+    }
+    for name, label in labels.items():
+        ratio, target = r[f"{name}_over_bare"], TARGETS[name]
+        verdict = "met" if ratio <= target else "MISSED"
+        print(f"{label:<48}{r[f'{name}_us']:8.3f} us  {ratio:6.3f} x bare  (target <= {target:g}: {verdict})")
+    print(f"{'reference closed loop, real-time factor':<48}{r['reference_closed_loop_real_time_factor']:8.0f} x")
+    print(f"{'MuJoCo closed-loop flight, case ' + str(r['logging_case']):<48}{r['closed_loop_flight_wall_s']:8.2f} s wall  "
+          f"real-time factor {r['closed_loop_real_time_factor']:.0f}")
+    print(f"{'reference replay of its inputs':<48}{r['reference_replay_wall_s']:8.3f} s wall")
+    share = r["logging_share_of_flight"]
+    print(f"{'rerun logging (save_recording)':<48}{r['save_recording_wall_s']:8.3f} s wall  {share:.0%} of the flight "
+          f"(target <= {LOGGING_TARGET:.0%}: {'met' if share <= LOGGING_TARGET else 'MISSED'})")
+    if "startup_s" in r:
+        startup = r["startup_s"]
+        print(f"{'mjheli fly, start to first flight (cached)':<48}{startup:8.2f} s  "
+              f"(target <= {STARTUP_TARGET_S:g}: {'met' if startup <= STARTUP_TARGET_S else 'MISSED'})")
 
 
 if __name__ == "__main__":

@@ -3,9 +3,7 @@ agreement with the reference model, divergence and the process-global control ca
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -265,13 +263,3 @@ def test_several_plants_in_one_process_and_a_foreign_callback():
     np.testing.assert_array_equal(a.state, expected_a)
     np.testing.assert_array_equal(b.state, expected_b)
     assert calls and all(calls)  # the foreign callback saw only its own data
-
-
-def test_bench_script_runs():
-    path = Path(__file__).parents[1] / "scripts" / "bench.py"
-    spec = importlib.util.spec_from_file_location("bench", path)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    result = bench.run(steps=20, flight=0.02)
-    assert result["plant_step_us"] > result["bare_mj_step_us"] > 0.0
-    assert result["real_time_factor"] > 0.0

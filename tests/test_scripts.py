@@ -22,34 +22,29 @@ def _load(name: str):
 
 
 def test_bench_run_returns_positive_finite_timings():
-    """bench.run with 50 steps and a 0.5 s flight gives every timing, ratio and the logging share."""
+    """bench.run with tiny sizes gives every timing, its ratio to the bare step and the logging share."""
     bench = _load("bench")
-    result = bench.run(steps=50, flight=0.5)
-    expected = {
-        "bare_mj_step_us", "plant_step_us", "plant_euler_step_us", "reference_step_us", "rotor_step_us",
-        "plant_over_bare", "plant_over_reference", "rotor_share_of_plant_step", "flight_s", "flight_wall_s",
-        "real_time_factor", "closed_loop_flight_wall_s", "closed_loop_real_time_factor", "reference_replay_wall_s",
-        "replay_share_of_flight", "save_recording_wall_s", "log_in_memory_wall_s", "recording_bytes",
-        "logging_share_of_flight", "in_memory_logging_share_of_flight", "logging_case", "logging_samples",
-    }
+    result = bench.run(steps=50, flight=0.5, batch=2, batch_seconds=0.04, startup=False)
+    expected = {"bare_mj_step_us", "reference_closed_loop_real_time_factor", "closed_loop_flight_wall_s",
+                "reference_replay_wall_s", "save_recording_wall_s", "log_in_memory_wall_s", "logging_share_of_flight"}
+    expected |= {f"{name}_{unit}" for name in bench.TARGETS for unit in ("us", "over_bare")}
     assert expected <= set(result)
     for key, value in result.items():
         assert math.isfinite(value) and value > 0, key
-    assert result["flight_s"] == 0.5 and result["logging_case"] == bench.CASE
-    assert result["logging_samples"] == 26  # t = 0, 20 ms, ..., 0.5 s
-    assert result["logging_share_of_flight"] == pytest.approx(
-        result["save_recording_wall_s"] / result["closed_loop_flight_wall_s"], rel=1e-12
-    )
+    assert result["logging_case"] == bench.CASE and result["logging_samples"] == 26  # t = 0, 20 ms, ..., 0.5 s
+    for name in bench.TARGETS:
+        assert result[f"{name}_over_bare"] == pytest.approx(result[f"{name}_us"] / result["bare_mj_step_us"], rel=1e-12)
 
 
-def test_bench_main_prints_the_logging_overhead(capsys):
-    """bench.main prints each measurement and the logging overhead against the 20 % target."""
-    _load("bench").main(["--steps", "30", "--flight", "0.3", "--case", "10"])
+def test_bench_main_prints_each_ratio_against_its_target(capsys):
+    """bench.main prints each measurement with its ratio to the bare step and its target."""
+    _load("bench").main(["--steps", "30", "--flight", "0.3", "--case", "10", "--batch", "2", "--batch-seconds", "0.04",
+                         "--no-startup"])
     out = capsys.readouterr().out
-    for label in ("bare mj_step", "plant step (RK4", "reference step", "rotor_step", "real-time factor",
-                  "closed loop, case 10", "reference replay", "save_recording", "log_flight (in memory)"):
+    for label in ("bare RK4 mj_step", "Python callback", "native callback", "reference closed-loop flight",
+                  "batch of 2 flights", "MuJoCo batch of 2 flights", "reference replay", "rerun logging"):
         assert label in out, label
-    assert "logging overhead" in out and "target <= 20%" in out
+    assert out.count("(target <=") == 6 and "start to first flight" not in out
 
 
 def test_bench_main_rejects_too_few_steps(capsys):
