@@ -26,10 +26,10 @@ Two designs:
 Why the derived design integrates four outputs, not seven: with four inputs, at most four
 integrators can be placed. The integrals of p, q, r duplicate phi, theta, psi (phi' = p), so
 three combinations of z are invariant under any input: w'(Phi_z - I) = 0 and w' Gamma_z = 0.
-They stay at eigenvalue 1 whatever the gain; DARE solvers (control.dlqr) reject such a
+They stay at eigenvalue 1 whatever the gain; DARE solvers (`discrete_lqr`) reject such a
 system, and the report's 2000-step recursion lets S grow along them while L converges. `lq_gain`
 solves this exactly: it splits z into a stabilisable part and the input-invariant combinations
-(d and those three), solves control.dlqr on the first and treats the second as constant
+(d and those three), solves `discrete_lqr` on the first and treats the second as constant
 exogenous signals, which is the limit the report's recursion converges to.
 
 A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`)
@@ -44,11 +44,11 @@ import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
-import control
 import numpy as np
+import scipy.linalg
 
 from .errors import InputError
-from .linear import DiscreteModel, LinearModel, discretise, linearise, paper_model
+from .linear import DiscreteModel, LinearModel, discretise, linearise, paper_model, zero_order_hold
 from .params import R50, Params
 from .state import INPUT_NAMES, STATE_NAMES
 from .trajectory import MEASUREMENT_NAMES
@@ -152,7 +152,7 @@ def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q2: np.ndarray) 
 
         z_c(k+1) = A_c z_c + B_c u + E zeta,   A_c = P Phi P', B_c = P Gamma, E = P Phi W.
 
-    control.dlqr gives L_c, S_c for (A_c, B_c, P Q1 P', Q2). The constant zeta enters the
+    `discrete_lqr` gives L_c, S_c for (A_c, B_c, P Q1 P', Q2). The constant zeta enters the
     optimal control as a feed-forward: with A_cl = A_c - B_c L_c and N = P Q1 W,
 
         L_zeta = (Q2 + B_c' S_c B_c)^-1 B_c' (I - A_cl')^-1 (S_c E + N),
@@ -165,11 +165,18 @@ def lq_gain(Phi: np.ndarray, Gamma: np.ndarray, Q1: np.ndarray, Q2: np.ndarray) 
     P, W = vt[:rank], vt[rank:].T  # left singular vectors of the transpose = rows of vt
     A_c, B_c, E = P @ Phi @ P.T, P @ Gamma, P @ Phi @ W
     Q_c = P @ Q1 @ P.T
-    L_c, S_c, _ = control.dlqr(A_c, B_c, 0.5 * (Q_c + Q_c.T), Q2)  # symmetric up to round-off
+    L_c, S_c = discrete_lqr(A_c, B_c, 0.5 * (Q_c + Q_c.T), Q2)  # symmetric up to round-off
     A_cl = A_c - B_c @ L_c
     G = np.linalg.solve(np.eye(rank) - A_cl.T, S_c @ E + P @ Q1 @ W)
     L_zeta = np.linalg.solve(Q2 + B_c.T @ S_c @ B_c, B_c.T @ G)
     return L_c @ P + L_zeta @ W.T
+
+
+def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(L, S): the stationary LQ gain u = -L x of x(k+1) = A x + B u and the Riccati solution S,
+    S = Q + A'S(A - B L), L = (R + B'SB)^-1 B'SA (scipy's DARE solver, as python-control's dlqr)."""
+    S = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    return np.linalg.solve(B.T @ S @ B + R, B.T @ S @ A), S
 
 
 def coriolis_input_matrix(model: LinearModel, dt: float) -> np.ndarray:
@@ -177,18 +184,18 @@ def coriolis_input_matrix(model: LinearModel, dt: float) -> np.ndarray:
     B = np.zeros((len(model.state_names), 3))
     for column, name in enumerate(("u", "v", "w")):
         B[model.index(name), column] = 1.0
-    sampled = control.sample_system(control.ss(model.A, B, np.eye(len(model.state_names)), 0.0), dt, method="zoh")
-    return np.asarray(sampled.B)
+    return zero_order_hold(model.A, B, dt)[1]
 
 
 def predictor_gain(plant: DiscreteModel, R_ex: np.ndarray, R_ey: np.ndarray) -> np.ndarray:
-    """One-step Kalman predictor gain K = Phi P H'(R_ey + H P H')^-1 (10.38)-(10.41), control.dlqe.
+    """One-step Kalman predictor gain K = Phi P H'(R_ey + H P H')^-1 (10.38)-(10.41): the LQ
+    problem of the dual system (Phi', H'), as python-control's dlqe solves it.
 
     A singular R_ey (the report's 0) is lifted to MEASUREMENT_NOISE_FLOOR * max(R_ex).
     """
     floor = MEASUREMENT_NOISE_FLOOR * float(np.max(R_ex))
-    K, _, _ = control.dlqe(plant.Phi, np.eye(plant.Phi.shape[0]), plant.H, np.diag(R_ex), np.diag(np.maximum(R_ey, floor)))
-    return np.asarray(K)
+    dual_gain, _ = discrete_lqr(plant.Phi.T, plant.H.T, np.diag(R_ex), np.diag(np.maximum(R_ey, floor)))
+    return dual_gain.T
 
 
 

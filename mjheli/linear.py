@@ -16,15 +16,16 @@ Two continuous models share one shape, `LinearModel`:
 rigid-body rows with the main-rotor flapping (beta_1s, beta_1c) held as if it were a state,
 which is what the report's columns for beta_1s, beta_1c mean.
 
-`discretise()` samples a model with a zero-order hold (python-control `sample_system`).
+`discretise()` samples a model with a zero-order hold (`zero_order_hold`, the matrix exponential
+of the augmented system, as scipy.signal.cont2discrete and python-control's sample_system do).
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-import control
 import numpy as np
+import scipy.linalg
 
 from .helicopter import rotor_step
 from .params import R50, Params
@@ -72,9 +73,6 @@ class LinearModel:
     def index(self, name: str) -> int:
         return self.state_names.index(name)
 
-    def ss(self) -> control.StateSpace:
-        """The continuous system with inputs (u_lat, u_long, u_col, u_ped, d) and outputs y."""
-        return control.ss(self.A, np.hstack([self.B, self.B_d]), self.C, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,13 +88,21 @@ class DiscreteModel:
 
 
 def discretise(model: LinearModel, dt: float = 0.02) -> DiscreteModel:
-    """Zero-order-hold sample of `model` at `dt` (the report's 20 ms), via python-control."""
-    sampled = control.sample_system(model.ss(), dt, method="zoh")
+    """Zero-order-hold sample of `model` at `dt` (the report's 20 ms)."""
+    Phi, Gamma = zero_order_hold(model.A, np.hstack([model.B, model.B_d]), dt)
     n_inputs = len(INPUT_NAMES)
     return DiscreteModel(
-        Phi=np.asarray(sampled.A), Gamma=np.asarray(sampled.B[:, :n_inputs]),
-        Gamma_d=np.asarray(sampled.B[:, n_inputs:]), H=np.asarray(sampled.C), dt=dt, model=model,
+        Phi=Phi, Gamma=Gamma[:, :n_inputs], Gamma_d=Gamma[:, n_inputs:], H=np.array(model.C, dtype=float), dt=dt, model=model,
     )
+
+
+def zero_order_hold(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi, Gamma) of x' = A x + B u held constant over dt: expm([[A, B], [0, 0]] dt)."""
+    n, m = B.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = A, B
+    sampled = scipy.linalg.expm(dt * augmented)[:n]
+    return sampled[:, :n], sampled[:, n:]
 
 
 def output_matrix(state_names: tuple[str, ...]) -> np.ndarray:

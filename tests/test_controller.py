@@ -134,3 +134,27 @@ def test_paper_design_matches_the_report_setup():
     assert paper.model.K_dist == -0.1226 and not paper.spec.anti_windup
     assert paper.model.operating_inputs.tolist() == [0.0, 0.0, 0.1026, 0.0]
     assert paper.spec.weights.integrated == MEASUREMENT_NAMES
+
+
+def test_lq_kalman_and_zero_order_hold_are_python_controls():
+    """mjheli solves them with scipy (python-control costs a second of import time); the same
+    algorithms as python-control's dlqr, dlqe and sample_system, checked here to 1e-12."""
+    import control
+
+    from mjheli.design import discrete_lqr
+    from mjheli.linear import zero_order_hold
+
+    spec = make_design("derived")
+    model, plant = spec.model, spec.plant
+    sampled = control.sample_system(control.ss(model.A, np.hstack([model.B, model.B_d]), model.C, 0.0), 0.02, method="zoh")
+    Phi, Gamma = zero_order_hold(model.A, np.hstack([model.B, model.B_d]), 0.02)
+    np.testing.assert_allclose(Phi, sampled.A, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(Gamma, sampled.B, rtol=0, atol=1e-12)
+    Q, R = np.diag(spec.weights.Q1s), np.diag(spec.weights.Q2)
+    L, S = discrete_lqr(plant.Phi, plant.Gamma, Q, R)
+    L_control, S_control, _ = control.dlqr(plant.Phi, plant.Gamma, Q, R)
+    np.testing.assert_allclose(L, L_control, rtol=1e-12, atol=1e-12 * np.abs(L).max())
+    np.testing.assert_allclose(S, S_control, rtol=1e-12, atol=1e-12 * np.abs(S).max())
+    R_ex, R_ey = np.diag(spec.weights.R_ex), np.diag(spec.weights.R_ey)
+    K_control, _, _ = control.dlqe(plant.Phi, np.eye(len(R_ex)), plant.H, R_ex, R_ey)
+    np.testing.assert_allclose(predictor_gain(plant, spec.weights.R_ex, spec.weights.R_ey), K_control, rtol=1e-12, atol=1e-12)
