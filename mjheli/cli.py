@@ -11,12 +11,13 @@ import operator
 import sys
 from pathlib import Path
 
+from . import viewer
 from .controller import HoverController
 from .design import DESIGNS
 from .errors import InputError, MjheliError, ReplayDivergedError
 from .flight import checked_duration, fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
 from .plants import PLANTS, make_plant
-from .recording import record
+from .recording import RecordingError, check_target, save_recording
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
 from .state import STATE_NAMES
@@ -94,6 +95,15 @@ def duration_argument(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r}: {error}") from None
 
 
+def _viewer_url(text: str) -> str:
+    """A rerun viewer URL for argparse, checked before the flight rather than after it."""
+    try:
+        viewer.address(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
 def _cases(text: str) -> list[int]:
     try:
         cases = [int(part) for part in text.split(",")]
@@ -113,7 +123,10 @@ def _parser() -> argparse.ArgumentParser:
         "fly",
         help="fly a report scenario on the MuJoCo plant, the reference model alongside, and record it",
         description="Fly one scenario on the MuJoCo plant with the hover controller, replay its inputs on the "
-        "reference model, save a rerun recording and print a summary.",
+        "reference model, print a summary, save a rerun recording and, if asked, show it in a viewer. "
+        "Exit status 0 when the flight was flown and saved (a viewer that cannot be reached is reported "
+        "but does not fail it), 1 when the flight failed or the recording cannot be written, 2 for bad "
+        "arguments.",
     )
     start = fly.add_mutually_exclusive_group()
     start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
@@ -122,13 +135,17 @@ def _parser() -> argparse.ArgumentParser:
                        help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")
     fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design")
     fly.add_argument("--duration", type=duration_argument, default=20.0, help="seconds to fly (default 20)")
-    viewer = fly.add_argument_group("recording")
-    viewer.add_argument("--save", type=Path, default=None, metavar="PATH",
-                        help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING})")
-    viewer.add_argument("--spawn", action="store_true", help="also open the rerun viewer")
-    viewer.add_argument("--connect", nargs="?", const="", default=None, metavar="URL",
-                        help="also stream to a running viewer (default address if URL is left out)")
-    viewer.add_argument("--headless", action="store_true", help="no recording and no viewer: print the summary only")
+    recording = fly.add_argument_group("recording")
+    recording.add_argument("--save", default=None, metavar="PATH",
+                           help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING}); a path that "
+                           "cannot be written is refused before the flight (exit status 1), and an older file "
+                           "there is replaced only by a complete recording")
+    shown = recording.add_mutually_exclusive_group()
+    shown.add_argument("--spawn", action="store_true", help="then open the saved recording in a new rerun viewer")
+    shown.add_argument("--connect", nargs="?", type=_viewer_url, const=viewer.DEFAULT_URL, default=None,
+                       metavar="URL", help=f"then stream it to a running rerun viewer (default {viewer.DEFAULT_URL}), "
+                       f"giving up after {viewer.SEND_TIMEOUT:g} s")
+    recording.add_argument("--headless", action="store_true", help="no recording and no viewer: print the summary only")
 
     scenarios = commands.add_parser("scenarios", help="fly the ten cases of Table 11.5 and print a table")
     scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both")
@@ -142,6 +159,13 @@ def _parser() -> argparse.ArgumentParser:
 def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
         parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
+    target = None
+    if not args.headless:
+        try:
+            target = check_target(DEFAULT_RECORDING if args.save is None else args.save)
+        except RecordingError as error:
+            print(f"mjheli fly: {error}; nothing was flown", file=sys.stderr)
+            return 1
     if args.offset:
         offsets, scenario, label = dict(args.offset), None, ", ".join(f"{k} = {v:g}" for k, v in args.offset)
     else:
@@ -154,6 +178,8 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         trajectory = fly(make_plant(FLIGHT_PLANT), controller, start, duration=args.duration, scenario=case)
     except MjheliError as error:
         print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
+        if target is not None:
+            print(f"mjheli fly: no recording was written{_older(target)}", file=sys.stderr)
         return 1
     replays, replay_notes = {}, []
     for name in PLANTS:
@@ -173,13 +199,29 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     lines.extend(f"  {note}" for note in replay_notes)
     saturated = saturation_share(trajectory)
     lines.append("  samples saturated: " + ", ".join(f"{name} {share:.0%}" for name, share in saturated.items()))
-    if not args.headless:
-        path = args.save or Path(DEFAULT_RECORDING)
-        record(trajectory, replays, path=path, spawn=args.spawn, connect=args.connect,
-               description="\n".join(lines))
-        lines.append(f"  recording: {path.resolve()}  (open with: rerun {path})")
-    print("\n".join(lines))
+    print("\n".join(lines), flush=True)  # before the file and any viewer, so that neither can keep it back
+    if target is None:
+        return 0
+    try:
+        path = save_recording(trajectory, replays, target, description="\n".join(lines))
+    except RecordingError as error:
+        print(f"mjheli fly: {error}; no recording was written{_older(target)}", file=sys.stderr)
+        return 1
+    print(f"  recording: {path}  ({viewer.how_to_open(path)})", flush=True)
+    try:
+        if args.connect is not None:
+            viewer.send(path, args.connect)
+            print(f"  viewer: sent to {args.connect}")
+        elif args.spawn:
+            print(f"  viewer: {viewer.open_recording(path)}")
+    except viewer.ViewerError as error:
+        print(f"mjheli fly: {error}; the flight is saved in {path}", file=sys.stderr)
     return 0
+
+
+def _older(target: Path) -> str:
+    """The end of the sentence "no recording was written": what became of an older file there."""
+    return f"; the older {target} was left untouched" if target.exists() else ""
 
 
 def _scenarios(args: argparse.Namespace) -> int:

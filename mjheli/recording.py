@@ -1,4 +1,5 @@
-"""rerun recording of a flight: both models' poses in 3D, their signals, the inputs and a blueprint.
+"""rerun recording of a flight: both models' poses in 3D, their signals, the inputs and a blueprint;
+and writing it to a file that is either complete or not there (`save_recording`).
 
 World frame: MuJoCo's z-up world (x, -y, -z of the NED earth frame) with the body frame FLU, so
 the viewer's up is up (docs/model.md section 1). Every trajectory is labelled by the plant that
@@ -21,17 +22,31 @@ replays of its inputs on other plants. Entities, with <plant> that name:
 
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
 the `sim_time` timeline (seconds); styles are static.
+
+A file is written whole or not at all: the recording is encoded in memory, written to a temporary
+file beside the target, read back and only then renamed onto the target. A full disk, a crash or
+a kill leaves at most a hidden `.NAME.*.part` file, never a truncated NAME, and never loses the
+previous NAME.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import stat
+import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun_bindings
+from rerun.chunk import RrdReader
+from rerun.error_utils import RerunWarning
 
+from .errors import MjheliError
 from .frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from .params import R50, Params
 from .rotor import evaluate_rotor
@@ -65,25 +80,16 @@ _FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (120, 170, 255, 90)  # repla
 _SERIES_COLORS = ((228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163))
 _FLIGHT_WIDTH, _REPLAY_WIDTH = 2.0, 1.0
 _LIMIT_COLOR = (128, 128, 128)
+ENCODE_TIMEOUT = 60.0  # s for rerun to encode a recording in memory; a 20 s flight takes about 0.05 s
 
 
-def new_stream(
-    *, save: str | Path | None = None, spawn: bool = False, connect: str | None = None, recording_id: str | None = None
-) -> rr.RecordingStream:
-    """A RecordingStream writing to any of: the file `save`, a spawned viewer, the viewer at
-    `connect` ("" for the default address). With none of them it buffers in memory."""
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    sinks = []
-    if save is not None:
-        sinks.append(rr.FileSink(str(save)))
-    if spawn:
-        rr.spawn(connect=False, recording=stream)
-        sinks.append(rr.GrpcSink())  # the spawned viewer listens on rerun's default address
-    if connect is not None and not (spawn and connect == ""):  # "" is that same default address
-        sinks.append(rr.GrpcSink(connect or None))
-    if sinks:
-        stream.set_sinks(*sinks)
-    return stream
+class RecordingError(MjheliError, OSError):
+    """A recording that cannot be written where asked; the message names the path and the reason."""
+
+
+def new_stream() -> rr.RecordingStream:
+    """A RecordingStream of this application with no sink yet: rerun buffers what it gets in memory."""
+    return rr.RecordingStream(APPLICATION_ID)
 
 
 def arrow_scales(params: Params) -> tuple[float, float]:
@@ -92,24 +98,40 @@ def arrow_scales(params: Params) -> tuple[float, float]:
     return 1.0 / (params.m * params.g), 2.0 * params.R / max(abs(params.u_ped_min), abs(params.u_ped_max))
 
 
-def record(
-    flight: Trajectory,
-    replays: dict[str, np.ndarray] | None,
-    path: str | Path | None = None,
-    *,
-    spawn: bool = False,
-    connect: str | None = None,
-    description: str = "",
-    params: Params = R50,
-) -> Path | None:
-    """Log a flight to the sinks of `new_stream` and close them; returns the file written, if any."""
-    stream = new_stream(save=path, spawn=spawn, connect=connect)
-    try:
-        log_flight(stream, flight, replays, description=description, params=params)
-    finally:
-        stream.flush()
-        stream.disconnect()  # closes the sinks: the file gets its footer
-    return None if path is None else Path(path)
+def check_target(path: str | Path) -> Path:
+    """The file `path` names, once it is clear that a recording can be written there: not empty,
+    not a directory or a device, in an existing directory where files can be created. Raises
+    RecordingError naming the path and the reason; run it before a flight so none is lost."""
+    text = str(path)
+    reason = None
+    if not text:
+        reason = "the path is empty"
+    elif text.endswith(("/", os.sep)):
+        reason = "the path names a directory"
+    else:
+        target = Path(os.path.realpath(text))  # through a link: the file it points to is replaced
+        directory = target.parent
+        if target.is_dir():
+            reason = "it is a directory"
+        elif target.exists() and not target.is_file():
+            reason = "it exists and is not a regular file"
+        elif not directory.exists():
+            reason = f"directory {directory} does not exist"
+        elif not directory.is_dir():
+            reason = f"{directory} is not a directory"
+        elif not os.access(directory, os.W_OK | os.X_OK):
+            reason = f"directory {directory} is not writable"
+        else:
+            try:  # where access() says yes but creating fails: /proc, /sys, read-only mounts, quotas
+                fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=directory)
+            except OSError as error:
+                reason = f"cannot create a file in {directory}: {error.strerror or error}"
+            else:
+                os.close(fd)
+                os.unlink(probe)
+    if reason is not None:
+        raise RecordingError(f"cannot write the recording to {text!r}: {reason}")
+    return target
 
 
 def save_recording(
@@ -120,8 +142,83 @@ def save_recording(
     description: str = "",
     params: Params = R50,
 ) -> Path:
-    """Write a flight to the .rrd file `path` and return it."""
-    return record(flight, replays, path, description=description, params=params)
+    """Write a flight (`log_flight`) to the .rrd file `path` whole or not at all; returns the file
+    written. On any failure (RecordingError) the target keeps what it held and no temporary file
+    is left."""
+    target = check_target(path)
+    stream = new_stream()
+    memory = stream.binary_stream()
+    try:
+        log_flight(stream, flight, replays, description=description, params=params)
+        data = memory.read(flush=True, flush_timeout_sec=ENCODE_TIMEOUT)
+    finally:
+        stream.disconnect()
+    if not data:
+        raise RecordingError(f"cannot write the recording {target}: rerun produced no data within {ENCODE_TIMEOUT:g} s")
+    try:
+        _replace(target, data)
+    except OSError as error:
+        if isinstance(error, RecordingError):
+            raise
+        raise RecordingError(f"cannot write the recording {target}: {error.strerror or error}") from error
+    return target
+
+
+def _replace(target: Path, data: bytes) -> None:
+    """`data` into a temporary file beside `target` (same file system, so the rename is atomic),
+    synced and read back, then renamed onto `target`; the temporary file goes on any failure."""
+    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        try:
+            os.fchmod(fd, stat.S_IMODE(target.stat().st_mode) if target.exists() else _default_mode())
+            _write_all(fd, data)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        _verify(temporary)
+        os.replace(temporary, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        raise
+    _sync_directory(target.parent)
+
+
+def _default_mode() -> int:
+    """The permissions open() would give a new file: 0o666 less the umask (mkstemp makes 0o600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """All of `data` to the file descriptor `fd`, however the kernel splits the writes."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _verify(path: str) -> None:
+    """RecordingError unless `path` is a whole .rrd: its footer is there and every chunk decodes."""
+    try:
+        if not rerun_bindings.check_for_rrd_footer(path):
+            raise RecordingError(f"the recording written to {path} has no footer: it is incomplete")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RerunWarning)
+            for _ in RrdReader(path).store().stream():
+                pass
+    except (RuntimeError, ValueError) as error:
+        raise RecordingError(f"the recording written to {path} does not read back: {error}") from error
+
+
+def _sync_directory(directory: Path) -> None:
+    """Make the rename durable (POSIX); where a directory cannot be opened, the rename stands anyway."""
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def log_flight(

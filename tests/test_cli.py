@@ -7,6 +7,8 @@ import contextlib
 import io
 import json
 import math
+import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -15,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjheli import cli
+from mjheli import cli, viewer
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.frames import flip_yz
@@ -23,6 +25,7 @@ from mjheli.state import POSITION, VELOCITY
 
 from rrd import read_columns, series
 
+REPO = Path(__file__).resolve().parents[1]
 FLY_SECONDS = 1.0
 SUMMARY_LINES = ("time to hover:", "largest mujoco/reference difference in body velocity:", "samples saturated:")
 
@@ -53,7 +56,8 @@ def test_fly_prints_the_summary_and_the_recording_path(flown):
     for line in SUMMARY_LINES:
         assert line in out, line
     assert "(report: 14 s)" in out  # case 8 of Table 11.5
-    assert f"recording: {path.resolve()}" in out
+    resolved = path.resolve()
+    assert f"recording: {resolved}  (open with: {shlex.join([str(viewer.find_executable()), str(resolved)])})" in out
     assert path.stat().st_size > 10_000
 
 
@@ -170,12 +174,13 @@ def _console_script() -> str:
 
 @pytest.mark.slow
 def test_the_installed_console_script_runs(tmp_path):
-    """`mjheli --help` and `mjheli fly --headless --duration 0.5` run as a separate process."""
-    script = _console_script()
-    helped = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    """`mjheli --help` and `mjheli fly --headless --duration 0.5` run as a separate process (with this
+    checkout's mjheli first on the path, wherever the installed script's package points)."""
+    script, environment = _console_script(), {**os.environ, "PYTHONPATH": str(REPO)}
+    helped = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=60, cwd=tmp_path, env=environment)
     assert helped.returncode == 0 and "fly" in helped.stdout and "scenarios" in helped.stdout
     flew = subprocess.run([script, "fly", "--headless", "--duration", "0.5"], capture_output=True, text=True,
-                          timeout=120, cwd=tmp_path)
+                          timeout=120, cwd=tmp_path, env=environment)
     assert flew.returncode == 0, flew.stderr
     assert all(line in flew.stdout for line in SUMMARY_LINES)
     assert list(tmp_path.iterdir()) == []
