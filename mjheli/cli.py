@@ -21,6 +21,7 @@ from .recording import RecordingError, check_target, save_recording
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
 from .state import STATE_NAMES
+from .trajectory import Trajectory
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
@@ -156,6 +157,21 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _replays(trajectory: Trajectory) -> tuple[dict, list[str]]:
+    """The flight's inputs replayed on the other plants: {plant: states}, each up to where it
+    stopped following the flight, and the summary's lines about those that stopped early."""
+    replays, notes = {}, []
+    for name in PLANTS:
+        if name != FLIGHT_PLANT:
+            try:
+                replays[name] = replay(make_plant(name), trajectory)
+            except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
+                replays[name] = error.states
+                last = trajectory.time[len(error.states) - 1]
+                notes.append(f"{name} model recorded up to t = {last:g} s only: {error}")
+    return replays, notes
+
+
 def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
         parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
@@ -181,20 +197,14 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         if target is not None:
             print(f"mjheli fly: no recording was written{_older(target)}", file=sys.stderr)
         return 1
-    replays, replay_notes = {}, []
-    for name in PLANTS:
-        if name != FLIGHT_PLANT:
-            try:
-                replays[name] = replay(make_plant(name), trajectory)
-            except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
-                replay_notes.append(f"{name} model not run alongside: {error}")
+    replays, replay_notes = _replays(trajectory)
 
     hover = time_to_hover(trajectory)
     lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant"]
     lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                  + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
     for name, states in replays.items():
-        difference = largest_velocity_difference(trajectory.state, states)
+        difference = largest_velocity_difference(trajectory.state[: len(states)], states)
         lines.append(f"  largest {FLIGHT_PLANT}/{name} difference in body velocity: {difference:.3g} m/s")
     lines.extend(f"  {note}" for note in replay_notes)
     saturated = saturation_share(trajectory)

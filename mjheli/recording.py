@@ -7,6 +7,7 @@ flew it (`mjheli.plants.PLANTS`: "mujoco", "reference"): the closed-loop flight 
 replays of its inputs on other plants. Entities, with <plant> that name:
 
     description                              markdown summary of the run (static)
+    events                                   where a replay stopped following the flight (TextLog)
     world                                    RIGHT_HAND_Z_UP (static)
     world/<plant>                            pose of that plant's helicopter
     world/<plant>/body, /boom                airframe (static, FLU)
@@ -21,7 +22,8 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     signals/estimate, signals/measurement    the controller's estimate and measured outputs
 
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
-the `sim_time` timeline (seconds); styles are static.
+the `sim_time` timeline (seconds); styles are static. A replay that stopped following the flight
+is drawn up to its last good sample.
 
 A file is written whole or not at all: the recording is encoded in memory, written to a temporary
 file beside the target, read back and only then renamed onto the target. A full disk, a crash or
@@ -231,26 +233,32 @@ def log_flight(
 ) -> None:
     """Log one flight and the blueprint to `stream` (None: rerun's current recording).
 
-    `replays` maps a plant name to the (N, 16) states of that plant flown open loop with
-    `flight.applied`, sampled at `flight.time` (`mjheli.flight.replay`); each is drawn beside the
-    flight, labelled by its plant, with its difference from the flight. `params` is the
-    helicopter that flew: airframe, arrows and the input limits come from it.
+    `replays` maps a plant name to the (M, 16) states of that plant flown open loop with
+    `flight.applied`, at the flight's first M sample times, 1 <= M <= N (`mjheli.flight.replay`,
+    or the `states` of its ReplayDivergedError); each is drawn beside the flight, labelled by its
+    plant, with its difference from the flight. A replay that stopped early (M < N) is kept up to
+    there, and the sample where it stopped is marked in `events` and the description. `params`
+    is the helicopter that flew: airframe, arrows and the input limits come from it.
     """
     rec = {"recording": stream}
-    states = {flight.plant: np.asarray(flight.state, dtype=float)}
+    flown = np.asarray(flight.state, dtype=float)
+    states = {flight.plant: flown}
     for name, replayed in (replays or {}).items():
         if name == flight.plant:
             raise ValueError(f"replays must be on other plants than the flight's ({flight.plant!r})")
         states[name] = np.asarray(replayed, dtype=float)
-        if states[name].shape != states[flight.plant].shape:
-            raise ValueError(f"replays[{name!r}] must have shape {states[flight.plant].shape}, got {states[name].shape}")
-    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(flight.time, dtype=float))]
+        rows = states[name].shape[0] if states[name].ndim == 2 else 0
+        if states[name].ndim != 2 or states[name].shape[1] != flown.shape[1] or not 1 <= rows <= len(flown):
+            raise ValueError(f"replays[{name!r}] must have shape (M, {flown.shape[1]}) with 1 <= M <= {len(flown)}, "
+                             f"got {states[name].shape}")
+    time = np.asarray(flight.time, dtype=float)
     applied = np.asarray(flight.applied, dtype=float)
+    stopped = {name: len(s) for name, s in states.items() if len(s) < len(flown)}  # name -> rows kept
 
     rr.send_blueprint(blueprint(), **rec)
     rr.log(
         "description",
-        rr.TextDocument(_markdown(flight, list(states)[1:], description, params), media_type=rr.MediaType.MARKDOWN),
+        rr.TextDocument(_markdown(flight, list(states)[1:], stopped, description, params), media_type=rr.MediaType.MARKDOWN),
         static=True,
         **rec,
     )
@@ -259,13 +267,26 @@ def log_flight(
     for model, state in states.items():
         replayed = model != flight.plant
         width = _REPLAY_WIDTH if replayed else _FLIGHT_WIDTH
-        _log_pose(rec, times, model, state, applied, params, replayed=replayed)
+        model_times = [rr.TimeColumn(TIMELINE, duration=time[: len(state)])]
+        _log_pose(rec, model_times, model, state, applied[: len(state)], params, replayed=replayed)
         for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model, width=width)
-    for model in list(states)[1:]:
-        difference = states[flight.plant] - states[model]
-        for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/difference/{group}/{model}", difference[:, indices], STATE_NAMES[indices])
+            _log_series(rec, model_times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model,
+                        width=width)
+        if replayed:
+            difference = flown[: len(state)] - state
+            for group, indices in GROUPS.items():
+                _log_series(rec, model_times, f"signals/difference/{group}/{model}", difference[:, indices],
+                            STATE_NAMES[indices])
+    if stopped:
+        rr.send_columns(
+            "events",
+            indexes=[rr.TimeColumn(TIMELINE, duration=[time[rows] for rows in stopped.values()])],
+            columns=rr.TextLog.columns(text=[_stop_note(name, time, rows) for name, rows in stopped.items()],
+                                       level=[rr.TextLogLevel.WARN] * len(stopped)),
+            **rec,
+        )
+
+    times = [rr.TimeColumn(TIMELINE, duration=time)]
 
     for kind in ("commanded", "applied"):
         _log_series(rec, times, f"signals/inputs/{kind}", getattr(flight, kind), INPUT_NAMES, kind)
@@ -279,8 +300,8 @@ def log_flight(
 
 
 def blueprint() -> rrb.Blueprint:
-    """The 3D view and the description beside tabs of time series: states (both models in each
-    panel), inputs (one panel per input, with its limits), rotor, differences, controller."""
+    """The 3D view, the description and the events beside tabs of time series: states (both models
+    in each panel), inputs (one panel per input, with its limits), rotor, differences, controller."""
 
     def panel(group: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=f"signals/{group}", name=group)
@@ -302,7 +323,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(origin="world", name="3D"),
-                rrb.TextDocumentView(origin="description"),
+                rrb.Tabs(rrb.TextDocumentView(origin="description"), rrb.TextLogView(origin="events", name="events")),
                 row_shares=[3, 1],
             ),
             rrb.Tabs(
@@ -399,7 +420,12 @@ def _tilt_from_z(normal: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _markdown(flight: Trajectory, replays: list[str], description: str, params: Params) -> str:
+def _stop_note(model: str, time: np.ndarray, rows: int) -> str:
+    """What `events` and the description say about a replay kept for its first `rows` samples."""
+    return f"the {model} replay stopped following the flight at t = {time[rows]:g} s; recorded up to t = {time[rows - 1]:g} s"
+
+
+def _markdown(flight: Trajectory, replays: list[str], stopped: dict[str, int], description: str, params: Params) -> str:
     """The run's description: what was flown, the frames and the signal conventions."""
     scenario = "custom start" if flight.scenario is None else f"Table 11.5 case {flight.scenario}"
     shown = (
@@ -416,6 +442,7 @@ def _markdown(flight: Trajectory, replays: list[str], description: str, params: 
             + f"{tail_scale:.3g} m/N (tail rotor)",
             "- signals: SI units, NED position, body FRD velocity and rates, Euler angles in rad; "
             + f"`difference/<group>/<replay>` = {flight.plant} - replay",
+            *(f"- {_stop_note(model, flight.time, rows)} (see `events`)" for model, rows in stopped.items()),
             *(["", description] if description else []),
         ]
     )

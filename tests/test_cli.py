@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import io
 import json
 import math
@@ -21,7 +22,7 @@ from mjheli import cli, viewer
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.frames import flip_yz
-from mjheli.state import POSITION, VELOCITY
+from mjheli.state import POSITION, VELOCITY, U
 
 from rrd import read_columns, series
 
@@ -191,3 +192,26 @@ def test_fly_reports_a_diverging_flight_instead_of_a_traceback(capsys):
     assert cli.main(["fly", "--headless", "--offset", "w=1e4", "--duration", "0.2"]) == 1
     error = capsys.readouterr().err
     assert error.startswith("mjheli fly: the mujoco flight failed:") and "diverged" in error
+
+
+def test_a_replay_that_drifts_is_kept_up_to_where_it_stopped(tmp_path, monkeypatch, capsys):
+    """A replay that stops following the flight (here: the flight's u nudged by 2 m/s from 0.5 s,
+    beyond replay's 1 m/s) is recorded up to there, marked in `events`, and the summary says where."""
+
+    def nudged_replay(plant, trajectory):
+        state = trajectory.state.copy()
+        state[25:, U] += 2.0
+        return replay(plant, dataclasses.replace(trajectory, state=state))
+
+    monkeypatch.setattr(cli, "replay", nudged_replay)
+    path = tmp_path / "f.rrd"
+    assert cli.main(["fly", "--duration", str(FLY_SECONDS), "--save", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert ("  reference model recorded up to t = 0.48 s only: replay on the reference plant diverged at t = 0.50 s: "
+            "u differs by 2 (limit 1.0)") in out
+    assert "largest mujoco/reference difference in body velocity:" in out
+    columns = read_columns(path)
+    times, _ = series(columns, "signals/velocity/reference")
+    assert len(times) == 25 and times[-1] == 480_000_000
+    times, text = columns[("/events", "TextLog:text")]
+    assert list(times) == [500_000_000] and "the reference replay stopped following the flight at t = 0.5 s" in text[0][0]

@@ -124,7 +124,36 @@ def test_log_flight_without_reference_and_to_an_in_memory_stream(flight):
     log_flight(stream, trajectory, None, description="no reference")
     stream.flush()
     blueprint()  # builds on its own
-    with pytest.raises(ValueError, match="replays"):
-        log_flight(stream, trajectory, {"reference": trajectory.state[:-1]})
+    for wrong in (np.vstack([trajectory.state, trajectory.state[:1]]), trajectory.state[:0], trajectory.state[:, :-1]):
+        with pytest.raises(ValueError, match=r"replays\['reference'\] must have shape \(M, 16\) with 1 <= M <= 101"):
+            log_flight(stream, trajectory, {"reference": wrong})
     with pytest.raises(ValueError, match="other plants"):
         log_flight(stream, trajectory, {"mujoco": trajectory.state})
+
+
+def test_a_replay_that_stopped_early_is_kept_up_to_there_and_marked(flight, tmp_path):
+    """A replay of M < N rows (what ReplayDivergedError keeps) is drawn at the flight's first M
+    times, with its difference; where it stopped is a warning in `events`, at that sample time,
+    and a line of the description. The flight's own signals are whole."""
+    trajectory, reference_states = flight
+    kept = 40  # the replay followed the flight to t = 0.78 s and stopped at 0.8 s
+    path = save_recording(trajectory, {"reference": reference_states[:kept]}, tmp_path / "stopped.rrd")
+    columns = read_columns(path)
+    nanoseconds = np.round(trajectory.time * 1e9).astype(np.int64)
+    for entity, expected in [
+        ("signals/velocity/reference", reference_states[:kept, VELOCITY]),
+        ("signals/difference/velocity/reference", trajectory.state[:kept, VELOCITY] - reference_states[:kept, VELOCITY]),
+        ("signals/velocity/mujoco", trajectory.state[:, VELOCITY]),
+    ]:
+        times, values = series(columns, entity)
+        np.testing.assert_array_equal(times, nanoseconds[: len(expected)], err_msg=entity)
+        np.testing.assert_array_equal(values, expected, err_msg=entity)
+    times, _ = columns[("/world/reference", "Transform3D:translation")]
+    np.testing.assert_array_equal(times, nanoseconds[:kept])
+    note = "the reference replay stopped following the flight at t = 0.8 s; recorded up to t = 0.78 s"
+    times, text = columns[("/events", "TextLog:text")]
+    np.testing.assert_array_equal(times, [nanoseconds[kept]])
+    assert text == [[note]]
+    assert columns[("/events", "TextLog:level")][1] == [["WARN"]]
+    _, description = columns[("/description", "TextDocument:text")]
+    assert f"- {note} (see `events`)" in description[-1][0]
