@@ -8,6 +8,7 @@ import dataclasses
 import json
 import math
 import operator
+import os
 import sys
 from pathlib import Path
 
@@ -105,6 +106,29 @@ def _viewer_url(text: str) -> str:
     return text
 
 
+def format_share(share: float) -> str:
+    """A share of samples as a percentage with one decimal, so that a little clipping shows: "0%"
+    only for none, "<0.1%" for a little, ">99.9%" for all but a little, "100%" for all."""
+    if share in (0.0, 1.0):
+        return f"{share:.0%}"
+    if round(100 * share, 1) == 0.0:
+        return "<0.1%"
+    if round(100 * share, 1) == 100.0:
+        return ">99.9%"
+    return f"{share:.1%}"
+
+
+def _print(text: str) -> None:
+    """Print to stdout; once a reader has gone (`mjheli fly | head -1`), go on without output."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        # The buffered text would fail again at exit: point stdout at /dev/null instead.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 def _cases(text: str) -> list[int]:
     try:
         cases = [int(part) for part in text.split(",")]
@@ -129,6 +153,7 @@ def _parser() -> argparse.ArgumentParser:
         "but does not fail it), 1 when the flight failed or the recording cannot be written, 2 for bad "
         "arguments.",
     )
+    fly.set_defaults(run=_fly, parser=fly)
     start = fly.add_mutually_exclusive_group()
     start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
                        help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")
@@ -148,12 +173,25 @@ def _parser() -> argparse.ArgumentParser:
                        f"giving up after {viewer.SEND_TIMEOUT:g} s")
     recording.add_argument("--headless", action="store_true", help="no recording and no viewer: print the summary only")
 
-    scenarios = commands.add_parser("scenarios", help="fly the ten cases of Table 11.5 and print a table")
-    scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both")
-    scenarios.add_argument("--design", choices=(*DESIGNS, "both"), default="derived")
+    scenarios = commands.add_parser(
+        "scenarios",
+        help="fly the ten cases of Table 11.5 and print a table",
+        description="Fly the cases of Table 11.5 on the chosen plants with the chosen controller designs and "
+        "print, per flight, the time to hover against the report's, the share of samples in which each input "
+        "saturated and the largest difference in body velocity between the plants.",
+    )
+    scenarios.set_defaults(run=_scenarios, parser=scenarios)
+    scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both",
+                           help="plant to fly on: the MuJoCo plant, the Newton-Euler reference model or both "
+                           "(default both)")
+    scenarios.add_argument("--design", choices=(*DESIGNS, "both"), default="derived",
+                           help="controller design: the report's matrices (paper), ours (derived) or both "
+                           "(default derived)")
     scenarios.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per case (default 30)")
     scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
-    scenarios.add_argument("--json", action="store_true", help="print one JSON object per case and plant")
+    scenarios.add_argument("--json", action="store_true",
+                           help="print one JSON array of objects instead of the table, one object per case, "
+                           "plant and design")
     return parser
 
 
@@ -172,9 +210,9 @@ def _replays(trajectory: Trajectory) -> tuple[dict, list[str]]:
     return replays, notes
 
 
-def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+def _fly(args: argparse.Namespace) -> int:
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
-        parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
+        args.parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
     target = None
     if not args.headless:
         try:
@@ -208,8 +246,8 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
         lines.append(f"  largest {FLIGHT_PLANT}/{name} difference in body velocity: {difference:.3g} m/s")
     lines.extend(f"  {note}" for note in replay_notes)
     saturated = saturation_share(trajectory)
-    lines.append("  samples saturated: " + ", ".join(f"{name} {share:.0%}" for name, share in saturated.items()))
-    print("\n".join(lines), flush=True)  # before the file and any viewer, so that neither can keep it back
+    lines.append("  samples saturated: " + ", ".join(f"{name} {format_share(share)}" for name, share in saturated.items()))
+    _print("\n".join(lines))  # before the file and any viewer, so that neither can keep it back
     if target is None:
         return 0
     try:
@@ -217,13 +255,13 @@ def _fly(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     except RecordingError as error:
         print(f"mjheli fly: {error}; no recording was written{_older(target)}", file=sys.stderr)
         return 1
-    print(f"  recording: {path}  ({viewer.how_to_open(path)})", flush=True)
+    _print(f"  recording: {path}  ({viewer.how_to_open(path)})")
     try:
         if args.connect is not None:
             viewer.send(path, args.connect)
-            print(f"  viewer: sent to {args.connect}")
+            _print(f"  viewer: sent to {args.connect}")
         elif args.spawn:
-            print(f"  viewer: {viewer.open_recording(path)}")
+            _print(f"  viewer: {viewer.open_recording(path)}")
     except viewer.ViewerError as error:
         print(f"mjheli fly: {error}; the flight is saved in {path}", file=sys.stderr)
     return 0
@@ -241,14 +279,13 @@ def _scenarios(args: argparse.Namespace) -> int:
         cases=args.cases or tuple(SCENARIOS), plants=plants, designs=designs,
         duration=args.duration, progress=ProgressBar(),
     )
-    print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
+    _print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _parser()
-    args = parser.parse_args(argv)
-    return _fly(args, parser) if args.command == "fly" else _scenarios(args)
+    args = _parser().parse_args(argv)
+    return args.run(args)
 
 
 if __name__ == "__main__":

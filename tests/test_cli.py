@@ -9,10 +9,12 @@ import io
 import json
 import math
 import os
+import re
 import shlex
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +59,7 @@ def test_fly_prints_the_summary_and_the_recording_path(flown):
     for line in SUMMARY_LINES:
         assert line in out, line
     assert "(report: 14 s)" in out  # case 8 of Table 11.5
+    assert re.search(r"samples saturated: u_lat \d+\.\d%, u_long \d+\.\d%, u_col 0%, u_ped \d+\.\d%", out), out
     resolved = path.resolve()
     assert f"recording: {resolved}  (open with: {shlex.join([str(viewer.find_executable()), str(resolved)])})" in out
     assert path.stat().st_size > 10_000
@@ -100,13 +103,14 @@ def test_fly_headless_prints_the_summary_and_writes_nothing(tmp_path, monkeypatc
 
 
 def test_fly_headless_with_save_is_refused(tmp_path, monkeypatch, capsys):
-    """`--headless --save x` exits non-zero, says why on stderr and flies nothing."""
+    """`--headless --save x` exits non-zero, says why on stderr under `mjheli fly`'s usage and flies nothing."""
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["fly", "--headless", "--save", "x.rrd", "--duration", "0.2"])
     assert exit_info.value.code == 2
     captured = capsys.readouterr()
-    assert "--headless" in captured.err and "--save" in captured.err and captured.out == ""
+    assert captured.err.startswith("usage: mjheli fly [-h]") and "mjheli fly: error: --headless" in captured.err
+    assert "--save" in captured.err and captured.out == ""
     assert list(tmp_path.iterdir()) == []
 
 
@@ -194,6 +198,15 @@ def test_fly_reports_a_diverging_flight_instead_of_a_traceback(capsys):
     assert error.startswith("mjheli fly: the mujoco flight failed:") and "diverged" in error
 
 
+@pytest.mark.parametrize(
+    "share, text",
+    [(0.0, "0%"), (1 / 1001, "0.1%"), (1 / 15001, "<0.1%"), (0.0629, "6.3%"), (1 - 1 / 15001, ">99.9%"), (1.0, "100%")],
+)
+def test_saturation_shares_show_early_clipping(share, text):
+    """One decimal, so one clipped sample in 1001 shows as 0.1%; below that "<0.1%", never a bare 0%."""
+    assert cli.format_share(share) == text
+
+
 def test_a_replay_that_drifts_is_kept_up_to_where_it_stopped(tmp_path, monkeypatch, capsys):
     """A replay that stops following the flight (here: the flight's u nudged by 2 m/s from 0.5 s,
     beyond replay's 1 m/s) is recorded up to there, marked in `events`, and the summary says where."""
@@ -215,3 +228,47 @@ def test_a_replay_that_drifts_is_kept_up_to_where_it_stopped(tmp_path, monkeypat
     assert len(times) == 25 and times[-1] == 480_000_000
     times, text = columns[("/events", "TextLog:text")]
     assert list(times) == [500_000_000] and "the reference replay stopped following the flight at t = 0.5 s" in text[0][0]
+
+
+@pytest.mark.parametrize("reader", ["head -1", "gone before the first line"])
+def test_fly_into_a_pipe_whose_reader_left_ends_quietly(reader, tmp_path):
+    """`mjheli fly | head -1`, and a reader that left before anything was printed: no BrokenPipeError
+    traceback, exit status 0, and the recording is still written."""
+    command = [sys.executable, "-m", "mjheli.cli", "fly", "--duration", "0.2"]
+    environment = {**os.environ, "PYTHONPATH": str(REPO)}  # this checkout's mjheli
+    with tempfile.TemporaryFile() as errors:
+        if reader == "head -1":
+            flying = subprocess.Popen(command, cwd=tmp_path, env=environment, stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.PIPE, stderr=errors)
+            head = subprocess.Popen(["head", "-1"], stdin=flying.stdout, stdout=subprocess.PIPE)
+            flying.stdout.close()  # head alone reads it now
+            first, _ = head.communicate(timeout=120)
+            assert first.decode().startswith("mjheli fly: case 8")
+        else:
+            read_end, write_end = os.pipe()
+            os.close(read_end)
+            flying = subprocess.Popen(command, cwd=tmp_path, env=environment, stdin=subprocess.DEVNULL,
+                                      stdout=write_end, stderr=errors)
+            os.close(write_end)
+        try:
+            code = flying.wait(timeout=120)
+        finally:
+            if flying.poll() is None:
+                flying.kill()
+                flying.wait(timeout=30)
+        errors.seek(0)
+        stderr = errors.read().decode()
+    assert code == 0 and "Traceback" not in stderr and "BrokenPipeError" not in stderr, stderr
+    assert (tmp_path / cli.DEFAULT_RECORDING).stat().st_size > 10_000
+
+
+def test_scenarios_help_describes_the_command_and_its_options(capsys):
+    """`mjheli scenarios --help`: a description, help for --plant and --design, and what --json prints."""
+    with pytest.raises(SystemExit) as exit_info:
+        cli.main(["scenarios", "--help"])
+    assert exit_info.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())  # argparse wraps to the terminal's width
+    assert "Fly the cases of Table 11.5 on the chosen plants with the chosen controller designs" in text
+    for option, words in [("--plant", "plant to fly on"), ("--design", "controller design:"),
+                          ("--json", "print one JSON array of objects instead of the table, one object per case, plant and design")]:
+        assert words in text.split(f"{option} ", 1)[1], option
