@@ -78,3 +78,31 @@ def test_figures_main_prints_the_paths(tmp_path, capsys):
     _load("figures").main([str(tmp_path), "--cases", "10", "--duration", "0.5", "--plant", "reference"])
     printed = [Path(line) for line in capsys.readouterr().out.splitlines()]
     _assert_pngs(printed, tmp_path, 10)
+
+
+def test_readme_tables_rewrites_only_the_marked_block(tmp_path, capsys):
+    """readme_tables.main on a copy of README.md, case 10 over 1 s: the block between the markers
+    becomes the program's table (both designs, the report's time), the rest of the file is as it was."""
+    tables = _load("readme_tables")
+    original = (SCRIPTS.parent / "README.md").read_text()
+    copy = tmp_path / "README.md"
+    copy.write_text(original)
+    tables.main(["--readme", str(copy), "--cases", "10", "--duration", "1"])
+    table = capsys.readouterr().out.strip()
+    assert table.splitlines()[0] == "| case | initial offset | derived | paper | report |"
+    assert len(table.splitlines()) == 3 and table.splitlines()[2].startswith("| 10 | u = v = w = 0.2 m/s, ")
+    assert table.splitlines()[2].endswith(" | 10 s |")
+    rewritten = copy.read_text()
+    head, _, rest = original.partition(tables.START)
+    _, _, tail = rest.partition(tables.END)
+    assert rewritten == f"{head}{tables.START}\n{table}\n{tables.END}{tail}"
+    assert rewritten != original
+
+
+def test_readme_tables_refuses_a_readme_without_markers(tmp_path):
+    """Without the markers it says so before flying anything, and leaves the file alone."""
+    readme = tmp_path / "README.md"
+    readme.write_text("# no table here\n")
+    with pytest.raises(ValueError, match="no <!-- table-11-5 start -->"):
+        _load("readme_tables").run(readme, cases=[10], duration=1.0)
+    assert readme.read_text() == "# no table here\n"
