@@ -1,5 +1,5 @@
 """The rerun viewer: finding the one the installed rerun-sdk ships, telling whether one listens at a
-URL, streaming a flight to it within a deadline, and opening a saved recording in a new one.
+URL, streaming a saved recording to it within a deadline, and opening one in a new viewer.
 
 rerun-sdk 0.41 can wait forever on a viewer that is not there or does not answer (a flush with many
 chunks queued, a disconnect from a mute listener, its own shutdown at exit), so every wait here has
@@ -28,7 +28,7 @@ from .errors import MjheliError
 DEFAULT_PORT = 9876  # rerun's: the SDK's default URL and a spawned viewer's port
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
 CONNECT_TIMEOUT = 1.0  # s for the TCP check: a local viewer answers in well under a millisecond
-SEND_TIMEOUT = 10.0  # s for the whole stream; a 20 s flight takes about 1 s to a running viewer
+SEND_TIMEOUT = 10.0  # s for the whole stream; a 20 s flight takes 0.6 s to a local viewer, mostly the child starting
 SPAWN_WAIT = 1.5  # s: a viewer that cannot start (no display, bad file) exits within this
 _SCHEMES = ("rerun", "rerun+http", "rerun+https")
 _EXECUTABLE = "rerun.exe" if os.name == "nt" else "rerun"
@@ -138,8 +138,8 @@ def open_recording(path: str | Path, *, port: int = DEFAULT_PORT, wait: float = 
     if executable is None:
         raise ViewerError(_not_found())
     running = listening(f"rerun+http://127.0.0.1:{port}/proxy")
-    headless = sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    if headless and not running:
+    no_display = sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if no_display and not running:
         raise ViewerError("cannot open a rerun viewer window: there is no display (DISPLAY and WAYLAND_DISPLAY "
                           "are unset)")
     with tempfile.TemporaryFile() as errors:
@@ -152,5 +152,5 @@ def open_recording(path: str | Path, *, port: int = DEFAULT_PORT, wait: float = 
         if code == 0:
             return f"sent to the rerun viewer already running on port {port}"
         errors.seek(0)
-        lines = [line for line in errors.read().decode(errors="replace").splitlines() if "rror" in line]
+        lines = [line for line in errors.read().decode(errors="replace").splitlines() if "error" in line.lower()]
     raise ViewerError(f"the rerun viewer {executable} exited with status {code}: {lines[-1] if lines else 'no message'}")
