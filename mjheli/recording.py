@@ -1,4 +1,5 @@
-"""rerun recording of a flight: both models' poses in 3D, their signals, the inputs and a blueprint.
+"""rerun recording of a flight: both models' poses in 3D, their signals, the inputs and a blueprint;
+and writing it to a file that is either complete or not there (`save_recording`).
 
 World frame: MuJoCo's z-up world (x, -y, -z of the NED earth frame) with the body frame FLU, so
 the viewer's up is up (docs/model.md section 1). Every trajectory is labelled by the plant that
@@ -6,6 +7,7 @@ flew it (`mjheli.plants.PLANTS`: "mujoco", "reference"): the closed-loop flight 
 replays of its inputs on other plants. Entities, with <plant> that name:
 
     description                              markdown summary of the run (static)
+    events                                   where a replay stopped following the flight (TextLog)
     world                                    RIGHT_HAND_Z_UP (static)
     world/<plant>                            pose of that plant's helicopter
     world/<plant>/body, /boom                airframe (static, FLU)
@@ -20,18 +22,33 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     signals/estimate, signals/measurement    the controller's estimate and measured outputs
 
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
-the `sim_time` timeline (seconds); styles are static.
+the `sim_time` timeline (seconds); styles are static. A replay that stopped following the flight
+is drawn up to its last good sample.
+
+A file is written whole or not at all: the recording is encoded in memory, written to a temporary
+file beside the target, read back and only then renamed onto the target. A full disk, a crash or
+a kill leaves at most a hidden `.NAME.*.part` file, never a truncated NAME, and never loses the
+previous NAME.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import stat
+import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun_bindings
+from rerun.chunk import RrdReader
+from rerun.error_utils import RerunWarning
 
+from .errors import MjheliError
 from .frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from .params import R50, Params
 from .rotor import evaluate_rotor
@@ -65,25 +82,16 @@ _FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (120, 170, 255, 90)  # repla
 _SERIES_COLORS = ((228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163))
 _FLIGHT_WIDTH, _REPLAY_WIDTH = 2.0, 1.0
 _LIMIT_COLOR = (128, 128, 128)
+ENCODE_TIMEOUT = 60.0  # s for rerun to encode a recording in memory; a 20 s flight takes about 0.05 s
 
 
-def new_stream(
-    *, save: str | Path | None = None, spawn: bool = False, connect: str | None = None, recording_id: str | None = None
-) -> rr.RecordingStream:
-    """A RecordingStream writing to any of: the file `save`, a spawned viewer, the viewer at
-    `connect` ("" for the default address). With none of them it buffers in memory."""
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    sinks = []
-    if save is not None:
-        sinks.append(rr.FileSink(str(save)))
-    if spawn:
-        rr.spawn(connect=False, recording=stream)
-        sinks.append(rr.GrpcSink())  # the spawned viewer listens on rerun's default address
-    if connect is not None and not (spawn and connect == ""):  # "" is that same default address
-        sinks.append(rr.GrpcSink(connect or None))
-    if sinks:
-        stream.set_sinks(*sinks)
-    return stream
+class RecordingError(MjheliError, OSError):
+    """A recording that cannot be written where asked; the message names the path and the reason."""
+
+
+def new_stream() -> rr.RecordingStream:
+    """A RecordingStream of this application with no sink yet: rerun buffers what it gets in memory."""
+    return rr.RecordingStream(APPLICATION_ID)
 
 
 def arrow_scales(params: Params) -> tuple[float, float]:
@@ -92,24 +100,40 @@ def arrow_scales(params: Params) -> tuple[float, float]:
     return 1.0 / (params.m * params.g), 2.0 * params.R / max(abs(params.u_ped_min), abs(params.u_ped_max))
 
 
-def record(
-    flight: Trajectory,
-    replays: dict[str, np.ndarray] | None,
-    path: str | Path | None = None,
-    *,
-    spawn: bool = False,
-    connect: str | None = None,
-    description: str = "",
-    params: Params = R50,
-) -> Path | None:
-    """Log a flight to the sinks of `new_stream` and close them; returns the file written, if any."""
-    stream = new_stream(save=path, spawn=spawn, connect=connect)
-    try:
-        log_flight(stream, flight, replays, description=description, params=params)
-    finally:
-        stream.flush()
-        stream.disconnect()  # closes the sinks: the file gets its footer
-    return None if path is None else Path(path)
+def check_target(path: str | Path) -> Path:
+    """The file `path` names, once it is clear that a recording can be written there: not empty,
+    not a directory or a device, in an existing directory where files can be created. Raises
+    RecordingError naming the path and the reason; run it before a flight so none is lost."""
+    text = str(path)
+    reason = None
+    if not text:
+        reason = "the path is empty"
+    elif text.endswith(("/", os.sep)):
+        reason = "the path names a directory"
+    else:
+        target = Path(os.path.realpath(text))  # through a link: the file it points to is replaced
+        directory = target.parent
+        if target.is_dir():
+            reason = "it is a directory"
+        elif target.exists() and not target.is_file():
+            reason = "it exists and is not a regular file"
+        elif not directory.exists():
+            reason = f"directory {directory} does not exist"
+        elif not directory.is_dir():
+            reason = f"{directory} is not a directory"
+        elif not os.access(directory, os.W_OK | os.X_OK):
+            reason = f"directory {directory} is not writable"
+        else:
+            try:  # where access() says yes but creating fails: /proc, /sys, read-only mounts, quotas
+                fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=directory)
+            except OSError as error:
+                reason = f"cannot create a file in {directory}: {error.strerror or error}"
+            else:
+                os.close(fd)
+                os.unlink(probe)
+    if reason is not None:
+        raise RecordingError(f"cannot write the recording to {text!r}: {reason}")
+    return target
 
 
 def save_recording(
@@ -120,8 +144,83 @@ def save_recording(
     description: str = "",
     params: Params = R50,
 ) -> Path:
-    """Write a flight to the .rrd file `path` and return it."""
-    return record(flight, replays, path, description=description, params=params)
+    """Write a flight (`log_flight`) to the .rrd file `path` whole or not at all; returns the file
+    written. On any failure (RecordingError) the target keeps what it held and no temporary file
+    is left."""
+    target = check_target(path)
+    stream = new_stream()
+    memory = stream.binary_stream()
+    try:
+        log_flight(stream, flight, replays, description=description, params=params)
+        data = memory.read(flush=True, flush_timeout_sec=ENCODE_TIMEOUT)
+    finally:
+        stream.disconnect()
+    if not data:
+        raise RecordingError(f"cannot write the recording {target}: rerun produced no data within {ENCODE_TIMEOUT:g} s")
+    try:
+        _replace(target, data)
+    except OSError as error:
+        if isinstance(error, RecordingError):
+            raise
+        raise RecordingError(f"cannot write the recording {target}: {error.strerror or error}") from error
+    return target
+
+
+def _replace(target: Path, data: bytes) -> None:
+    """`data` into a temporary file beside `target` (same file system, so the rename is atomic),
+    synced and read back, then renamed onto `target`; the temporary file goes on any failure."""
+    fd, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    try:
+        try:
+            os.fchmod(fd, stat.S_IMODE(target.stat().st_mode) if target.exists() else _default_mode())
+            _write_all(fd, data)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        _verify(temporary)
+        os.replace(temporary, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary)
+        raise
+    _sync_directory(target.parent)
+
+
+def _default_mode() -> int:
+    """The permissions open() would give a new file: 0o666 less the umask (mkstemp makes 0o600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """All of `data` to the file descriptor `fd`, however the kernel splits the writes."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _verify(path: str) -> None:
+    """RecordingError unless `path` is a whole .rrd: its footer is there and every chunk decodes."""
+    try:
+        if not rerun_bindings.check_for_rrd_footer(path):
+            raise RecordingError(f"the recording written to {path} has no footer: it is incomplete")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RerunWarning)
+            for _ in RrdReader(path).store().stream():
+                pass
+    except (RuntimeError, ValueError) as error:
+        raise RecordingError(f"the recording written to {path} does not read back: {error}") from error
+
+
+def _sync_directory(directory: Path) -> None:
+    """Make the rename durable (POSIX); where a directory cannot be opened, the rename stands anyway."""
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def log_flight(
@@ -134,26 +233,32 @@ def log_flight(
 ) -> None:
     """Log one flight and the blueprint to `stream` (None: rerun's current recording).
 
-    `replays` maps a plant name to the (N, 16) states of that plant flown open loop with
-    `flight.applied`, sampled at `flight.time` (`mjheli.flight.replay`); each is drawn beside the
-    flight, labelled by its plant, with its difference from the flight. `params` is the
-    helicopter that flew: airframe, arrows and the input limits come from it.
+    `replays` maps a plant name to the (M, 16) states of that plant flown open loop with
+    `flight.applied`, at the flight's first M sample times, 1 <= M <= N (`mjheli.flight.replay`,
+    or the `states` of its ReplayDivergedError); each is drawn beside the flight, labelled by its
+    plant, with its difference from the flight. A replay that stopped early (M < N) is kept up to
+    there, and the sample where it stopped is marked in `events` and the description. `params`
+    is the helicopter that flew: airframe, arrows and the input limits come from it.
     """
     rec = {"recording": stream}
-    states = {flight.plant: np.asarray(flight.state, dtype=float)}
+    flown = np.asarray(flight.state, dtype=float)
+    states = {flight.plant: flown}
     for name, replayed in (replays or {}).items():
         if name == flight.plant:
             raise ValueError(f"replays must be on other plants than the flight's ({flight.plant!r})")
         states[name] = np.asarray(replayed, dtype=float)
-        if states[name].shape != states[flight.plant].shape:
-            raise ValueError(f"replays[{name!r}] must have shape {states[flight.plant].shape}, got {states[name].shape}")
-    times = [rr.TimeColumn(TIMELINE, duration=np.asarray(flight.time, dtype=float))]
+        rows = states[name].shape[0] if states[name].ndim == 2 else 0
+        if states[name].ndim != 2 or states[name].shape[1] != flown.shape[1] or not 1 <= rows <= len(flown):
+            raise ValueError(f"replays[{name!r}] must have shape (M, {flown.shape[1]}) with 1 <= M <= {len(flown)}, "
+                             f"got {states[name].shape}")
+    time = np.asarray(flight.time, dtype=float)
     applied = np.asarray(flight.applied, dtype=float)
+    stopped = {name: len(s) for name, s in states.items() if len(s) < len(flown)}  # name -> rows kept
 
     rr.send_blueprint(blueprint(), **rec)
     rr.log(
         "description",
-        rr.TextDocument(_markdown(flight, list(states)[1:], description, params), media_type=rr.MediaType.MARKDOWN),
+        rr.TextDocument(_markdown(flight, list(states)[1:], stopped, description, params), media_type=rr.MediaType.MARKDOWN),
         static=True,
         **rec,
     )
@@ -162,13 +267,26 @@ def log_flight(
     for model, state in states.items():
         replayed = model != flight.plant
         width = _REPLAY_WIDTH if replayed else _FLIGHT_WIDTH
-        _log_pose(rec, times, model, state, applied, params, replayed=replayed)
+        model_times = [rr.TimeColumn(TIMELINE, duration=time[: len(state)])]
+        _log_pose(rec, model_times, model, state, applied[: len(state)], params, replayed=replayed)
         for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model, width=width)
-    for model in list(states)[1:]:
-        difference = states[flight.plant] - states[model]
-        for group, indices in GROUPS.items():
-            _log_series(rec, times, f"signals/difference/{group}/{model}", difference[:, indices], STATE_NAMES[indices])
+            _log_series(rec, model_times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model,
+                        width=width)
+        if replayed:
+            difference = flown[: len(state)] - state
+            for group, indices in GROUPS.items():
+                _log_series(rec, model_times, f"signals/difference/{group}/{model}", difference[:, indices],
+                            STATE_NAMES[indices])
+    if stopped:
+        rr.send_columns(
+            "events",
+            indexes=[rr.TimeColumn(TIMELINE, duration=[time[rows] for rows in stopped.values()])],
+            columns=rr.TextLog.columns(text=[_stop_note(name, time, rows) for name, rows in stopped.items()],
+                                       level=[rr.TextLogLevel.WARN] * len(stopped)),
+            **rec,
+        )
+
+    times = [rr.TimeColumn(TIMELINE, duration=time)]
 
     for kind in ("commanded", "applied"):
         _log_series(rec, times, f"signals/inputs/{kind}", getattr(flight, kind), INPUT_NAMES, kind)
@@ -182,8 +300,8 @@ def log_flight(
 
 
 def blueprint() -> rrb.Blueprint:
-    """The 3D view and the description beside tabs of time series: states (both models in each
-    panel), inputs (one panel per input, with its limits), rotor, differences, controller."""
+    """The 3D view, the description and the events beside tabs of time series: states (both models
+    in each panel), inputs (one panel per input, with its limits), rotor, differences, controller."""
 
     def panel(group: str) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(origin=f"signals/{group}", name=group)
@@ -205,7 +323,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(origin="world", name="3D"),
-                rrb.TextDocumentView(origin="description"),
+                rrb.Tabs(rrb.TextDocumentView(origin="description"), rrb.TextLogView(origin="events", name="events")),
                 row_shares=[3, 1],
             ),
             rrb.Tabs(
@@ -302,7 +420,12 @@ def _tilt_from_z(normal: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def _markdown(flight: Trajectory, replays: list[str], description: str, params: Params) -> str:
+def _stop_note(model: str, time: np.ndarray, rows: int) -> str:
+    """What `events` and the description say about a replay kept for its first `rows` samples."""
+    return f"the {model} replay stopped following the flight at t = {time[rows]:g} s; recorded up to t = {time[rows - 1]:g} s"
+
+
+def _markdown(flight: Trajectory, replays: list[str], stopped: dict[str, int], description: str, params: Params) -> str:
     """The run's description: what was flown, the frames and the signal conventions."""
     scenario = "custom start" if flight.scenario is None else f"Table 11.5 case {flight.scenario}"
     shown = (
@@ -319,6 +442,7 @@ def _markdown(flight: Trajectory, replays: list[str], description: str, params: 
             + f"{tail_scale:.3g} m/N (tail rotor)",
             "- signals: SI units, NED position, body FRD velocity and rates, Euler angles in rad; "
             + f"`difference/<group>/<replay>` = {flight.plant} - replay",
+            *(f"- {_stop_note(model, flight.time, rows)} (see `events`)" for model, rows in stopped.items()),
             *(["", description] if description else []),
         ]
     )
