@@ -15,10 +15,10 @@ from pathlib import Path
 from . import viewer
 from .controller import HoverController
 from .design import DESIGNS
-from .errors import InputError, MjheliError, ReplayDivergedError
+from .errors import InputError, MjheliError, RecordingError, ReplayDivergedError, ViewerError
 from .flight import checked_duration, fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
 from .plants import PLANTS, make_plant
-from .recording import RecordingError, check_target, save_recording
+from .recording import check_target, save_recording
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
 from .state import STATE_NAMES
@@ -262,7 +262,7 @@ def _fly(args: argparse.Namespace) -> int:
             _print(f"  viewer: sent to {args.connect}")
         elif args.spawn:
             _print(f"  viewer: {viewer.open_recording(path)}")
-    except viewer.ViewerError as error:
+    except ViewerError as error:
         print(f"mjheli fly: {error}; the flight is saved in {path}", file=sys.stderr)
     return 0
 

@@ -61,3 +61,11 @@ class ReplayDivergedError(MjheliError):
         super().__init__(message)
         self.states = states
         self.time = time
+
+
+class RecordingError(MjheliError, OSError):
+    """A recording that cannot be written where asked; the message names the path and the reason."""
+
+
+class ViewerError(MjheliError, OSError):
+    """No viewer could be reached, found or started; the message says which and why."""

@@ -48,7 +48,7 @@ import rerun_bindings
 from rerun.chunk import RrdReader
 from rerun.error_utils import RerunWarning
 
-from .errors import MjheliError
+from .errors import RecordingError
 from .frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
 from .params import R50, Params
 from .rotor import evaluate_rotor
@@ -83,10 +83,6 @@ _SERIES_COLORS = ((228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163))
 _FLIGHT_WIDTH, _REPLAY_WIDTH = 2.0, 1.0
 _LIMIT_COLOR = (128, 128, 128)
 ENCODE_TIMEOUT = 60.0  # s for rerun to encode a recording in memory; a 20 s flight takes about 0.05 s
-
-
-class RecordingError(MjheliError, OSError):
-    """A recording that cannot be written where asked; the message names the path and the reason."""
 
 
 def new_stream() -> rr.RecordingStream:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import rerun as rr
 
-from .errors import MjheliError
+from .errors import ViewerError
 
 DEFAULT_PORT = 9876  # rerun's: the SDK's default URL and a spawned viewer's port
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
@@ -32,10 +32,6 @@ SEND_TIMEOUT = 10.0  # s for the whole stream; a 20 s flight takes 0.6 s to a lo
 SPAWN_WAIT = 1.5  # s: a viewer that cannot start (no display, bad file) exits within this
 _SCHEMES = ("rerun", "rerun+http", "rerun+https")
 _EXECUTABLE = "rerun.exe" if os.name == "nt" else "rerun"
-
-
-class ViewerError(MjheliError, OSError):
-    """No viewer could be reached, found or started; the message says which and why."""
 
 
 def address(url: str) -> tuple[str, int]:

@@ -25,9 +25,9 @@ from rerun.chunk import RrdReader
 
 from mjheli import cli, recording, viewer
 from mjheli.controller import HoverController
+from mjheli.errors import RecordingError, ViewerError
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant
-from mjheli.recording import RecordingError, save_recording
-from mjheli.viewer import ViewerError
+from mjheli.recording import save_recording
 
 REPO = Path(__file__).resolve().parents[1]
 CHILD_ENV = {**os.environ, "PYTHONPATH": str(REPO)}  # children import this checkout's mjheli
