@@ -16,9 +16,9 @@ from . import viewer
 from .controller import HoverController
 from .design import DESIGNS
 from .errors import InputError, MjheliError, RecordingError, ReplayDivergedError, ViewerError
+from .files import check_target
 from .flight import checked_duration, fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
 from .plants import PLANTS, make_plant
-from .recording import check_target, save_recording
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
 from .state import STATE_NAMES
@@ -250,6 +250,8 @@ def _fly(args: argparse.Namespace) -> int:
     _print("\n".join(lines))  # before the file and any viewer, so that neither can keep it back
     if target is None:
         return 0
+    from .recording import save_recording  # rerun's import takes 0.3 s: paid after the flight, not before
+
     try:
         path = save_recording(trajectory, replays, target, description="\n".join(lines))
     except RecordingError as error:

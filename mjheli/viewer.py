@@ -19,9 +19,8 @@ import subprocess
 import sys
 import tempfile
 import urllib.parse
+from importlib.metadata import version
 from pathlib import Path
-
-import rerun as rr
 
 from .errors import ViewerError
 
@@ -75,7 +74,7 @@ def find_executable() -> Path | None:
 
 def _not_found() -> str:
     return (f"no rerun viewer found: reinstall rerun-sdk with `{sys.executable} -m pip install --force-reinstall "
-            f"rerun-sdk=={rr.__version__}`, or set RERUN_CLI_PATH to a rerun executable")
+            f"rerun-sdk=={version('rerun-sdk')}`, or set RERUN_CLI_PATH to a rerun executable")
 
 
 def how_to_open(path: str | Path) -> str:
