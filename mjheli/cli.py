@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from . import viewer
+from .compiled import KERNEL_CACHE, cache_is_cold
 from .controller import HoverController
 from .design import DESIGNS
 from .errors import InputError, MjheliError, RecordingError, ReplayDivergedError, ViewerError
@@ -287,6 +288,9 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    if cache_is_cold():
+        print(f"mjheli: compiling the physics kernels, once for this machine (about 15 s; cached in {KERNEL_CACHE})",
+              file=sys.stderr)
     return args.run(args)
 
 

@@ -6,12 +6,15 @@ is one source of each equation. With ``NUMBA_DISABLE_JIT=1`` they run as ordinar
 tests run the agreement checks both ways).
 
 Compiled code is cached on disk once per machine, in ``$MJHELI_CACHE_DIR`` or else
-``$XDG_CACHE_HOME/mjheli`` (``~/.cache/mjheli``), never inside site-packages. Status codes let
+``$XDG_CACHE_HOME/mjheli`` (``~/.cache/mjheli``), never inside site-packages, in a folder named
+by a digest of mjheli's own sources: numba checks only the file of each cached function, not the
+files of the kernels it calls, so any change to mjheli starts a fresh cache. Status codes let
 kernels report failures without raising, which native code (the MuJoCo callback) cannot do.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -24,10 +27,29 @@ def cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "mjheli"
 
 
+def _sources_digest() -> str:
+    """16 hex digits of a digest of mjheli's Python sources."""
+    digest = hashlib.sha256()
+    for source in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(source.name.encode())
+        digest.update(source.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 # numba reads its cache directory when it is imported: set it first (a user's own setting wins).
-os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
+_USER_CACHE = "NUMBA_CACHE_DIR" in os.environ
+os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba" / _sources_digest()))
 
 import numba  # noqa: E402
+
+if not _USER_CACHE:  # numba may have been imported before mjheli, with its own default
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+KERNEL_CACHE = Path(numba.config.CACHE_DIR)
+
+
+def cache_is_cold() -> bool:
+    """True until the kernels have been compiled into the cache once (the first run is slow)."""
+    return not KERNEL_CACHE.is_dir() or not any(KERNEL_CACHE.rglob("*.nbi"))
 
 JIT_DISABLED = bool(numba.config.DISABLE_JIT)
 

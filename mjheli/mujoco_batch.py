@@ -65,7 +65,8 @@ def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timest
     count = len(starts)
     models: dict[int, mujoco.MjModel] = {}
     for p in parameter_sets:
-        models.setdefault(id(p), plant.load_model(p, timestep))
+        if id(p) not in models:
+            models[id(p)] = plant.load_model(p, timestep)
     flight_models = [models[id(p)] for p in parameter_sets]
     body = flight_models[0].body(plant.BODY).id
     blocks = [native.block_for(p.vector, body, True) for p in parameter_sets]  # kept alive for the callback

@@ -159,3 +159,20 @@ def test_reference_and_mujoco_plants_agree_through_the_batches(ten_cases):
     mujoco_batch = fly_batch(ten_cases[[9]], 2.0, plant="mujoco")
     np.testing.assert_allclose(reference.final, mujoco_batch.final, rtol=0, atol=1e-9)
     assert trim().residual < 1e-12
+
+
+@pytest.mark.slow
+def test_the_first_run_says_it_compiles_and_the_cache_is_where_the_user_wants_it(tmp_path):
+    """With an empty cache, `mjheli fly` says it compiles the kernels (once) into the given
+    folder, not into site-packages; the next run finds them and says nothing."""
+    cache = tmp_path / "cache"
+    environment = {**os.environ, "MJHELI_CACHE_DIR": str(cache)}
+    environment.pop("NUMBA_CACHE_DIR", None)
+    command = [sys.executable, "-m", "mjheli.cli", "fly", "--headless", "--duration", "0.02"]
+    first = subprocess.run(command, capture_output=True, text=True, env=environment, cwd=tmp_path, timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert "compiling the physics kernels, once" in first.stderr and str(cache) in first.stderr
+    assert any(cache.rglob("*.nbi"))
+    second = subprocess.run(command, capture_output=True, text=True, env=environment, cwd=tmp_path, timeout=600)
+    assert second.returncode == 0 and "compiling" not in second.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
