@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import prange
 
-from .compiled import OK, kernel, parallel_kernel
+from .compiled import OK, inline_kernel, kernel, parallel_kernel
 from .controller import update_into
 from .design import DesignArrays
 from .reference import rk4_steps
@@ -50,12 +50,12 @@ def fly_reference(pv, rotor, design, state, n_rows, n_steps, h, max_turn, states
     return OK, n_rows, 0, failed
 
 
-@kernel
+@inline_kernel
 def _wrapped(angle):
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@kernel
+@inline_kernel
 def _in_hover(state):
     for i in range(6, 9):
         if abs(_wrapped(state[i])) >= HOVER_ANGLE:
@@ -63,7 +63,7 @@ def _in_hover(state):
     return abs(state[3]) < HOVER_SPEED and abs(state[4]) < HOVER_SPEED and abs(state[5]) < HOVER_SPEED
 
 
-@kernel
+@inline_kernel
 def note_sample(state, k, largest, entered):
     """Book-keeping of one sample of a summarised flight: the largest |state| so far, and the
     sample at which the current stretch in the hover box began (-1: outside it). Returns `entered`."""
@@ -74,7 +74,7 @@ def note_sample(state, k, largest, entered):
     return k if entered < 0 else entered
 
 
-@kernel
+@inline_kernel
 def note_saturation(commanded, applied, saturated):
     for i in range(4):
         if applied[i] != commanded[i]:
@@ -123,7 +123,7 @@ def stack_designs(designs) -> tuple[np.ndarray, ...]:
     return tuple(np.stack([np.asarray(getattr(d.arrays, field)) for d in designs]) for field in DesignArrays._fields)
 
 
-@kernel
+@inline_kernel
 def pick_design(stacked, d):
     """Design number d of `stack_designs`."""
     return DesignArrays(

@@ -65,6 +65,12 @@ def kernel(function):
     return numba.njit(cache=True, error_model="numpy")(function)
 
 
+def inline_kernel(function):
+    """A small kernel that its callers compile into themselves (numba inlines it; LLVM does not
+    inline across numba's functions by itself): a third off a reference-model step."""
+    return numba.njit(cache=True, error_model="numpy", inline="always")(function)
+
+
 def parallel_kernel(function):
     """A kernel whose `numba.prange` loops run on all cores."""
     return numba.njit(cache=True, error_model="numpy", parallel=True)(function)

@@ -16,16 +16,16 @@ import math
 
 import numpy as np
 
-from .compiled import kernel
+from .compiled import inline_kernel
 
 
-@kernel
+@inline_kernel
 def body_to_earth(phi: float, theta: float, psi: float) -> tuple[float, ...]:
     """R_sb(phi, theta, psi): body FRD vector -> earth NED vector (4.8), row-major."""
     return body_to_earth_of(math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), math.sin(psi), math.cos(psi))
 
 
-@kernel
+@inline_kernel
 def body_to_earth_of(sf: float, cf: float, st: float, ct: float, sp: float, cp: float) -> tuple[float, ...]:
     """R_sb from the sines and cosines of phi, theta, psi (for kernels that have them already)."""
     return (
@@ -35,7 +35,7 @@ def body_to_earth_of(sf: float, cf: float, st: float, ct: float, sp: float, cp: 
     )
 
 
-@kernel
+@inline_kernel
 def rotate(matrix: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
     """matrix @ (x, y, z) for a row-major 3x3 tuple."""
     m = matrix
@@ -55,7 +55,7 @@ def matrix_to_euler(matrix) -> tuple[float, float, float]:
     return phi, theta, psi
 
 
-@kernel
+@inline_kernel
 def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of R_sb: body FRD -> earth NED."""
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)
@@ -69,7 +69,7 @@ def euler_to_quaternion(phi: float, theta: float, psi: float) -> tuple[float, fl
     )
 
 
-@kernel
+@inline_kernel
 def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
     """(phi, theta, psi) of a unit quaternion (w, x, y, z) of R_sb."""
     phi = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
@@ -78,7 +78,7 @@ def quaternion_to_euler(qw: float, qx: float, qy: float, qz: float) -> tuple[flo
     return phi, theta, psi
 
 
-@kernel
+@inline_kernel
 def quaternion_ned_to_mujoco(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float, float]:
     """Quaternion of T R T for the 180 deg turn T about x: FRD->NED becomes FLU->MuJoCo world.
 
@@ -86,7 +86,7 @@ def quaternion_ned_to_mujoco(qw: float, qx: float, qy: float, qz: float) -> tupl
     return qw, qx, -qy, -qz
 
 
-@kernel
+@inline_kernel
 def flip_yz(x: float, y: float, z: float) -> tuple[float, float, float]:
     """A vector between NED and MuJoCo's world, or between FRD and FLU: negate y and z."""
     return x, -y, -z

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from .compiled import kernel
+from .compiled import inline_kernel
 from .errors import RotorConvergenceError
 from .params import Params
 from .rigid_body import euler_equations
 from .rotor import MainRotor, RotorOutput, control_rotor_rates, rotor
 
 
-@kernel
+@inline_kernel
 def rotor_and_flybar(pv, u, v, w, p, q, r, s, c, s_dot, c_dot, u_lat, u_long, u_col, u_ped):
     """Rotor wrench and control-rotor derivatives at one instant, FRD.
 

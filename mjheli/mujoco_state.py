@@ -7,11 +7,11 @@ Kernels, so that the plant and the MuJoCo batch convert with the same code.
 
 from __future__ import annotations
 
-from .compiled import kernel
+from .compiled import inline_kernel
 from .frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 
 
-@kernel
+@inline_kernel
 def quaternion_matrix(qw, qx, qy, qz):
     """Row-major rotation matrix of a unit quaternion, in the form of MuJoCo's mju_quat2Mat."""
     q00, q01, q02, q03 = qw * qw, qw * qx, qw * qy, qw * qz
@@ -24,23 +24,27 @@ def quaternion_matrix(qw, qx, qy, qz):
     )
 
 
-@kernel
+@inline_kernel
 def from_mujoco(qpos, qvel, act, out):
     """Writes the 16-state (NED position, FRD velocity, Euler angles, FRD rates, flybar) into `out`."""
     m = quaternion_matrix(qpos[3], qpos[4], qpos[5], qpos[6])  # FLU -> MuJoCo world
     out[0], out[1], out[2] = flip_yz(qpos[0], qpos[1], qpos[2])
-    out[3], out[4], out[5] = flip_yz(*rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), qvel[0], qvel[1], qvel[2]))
-    out[6], out[7], out[8] = quaternion_to_euler(*quaternion_ned_to_mujoco(qpos[3], qpos[4], qpos[5], qpos[6]))
+    x, y, z = rotate((m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8]), qvel[0], qvel[1], qvel[2])
+    out[3], out[4], out[5] = flip_yz(x, y, z)
+    qw, qx, qy, qz = quaternion_ned_to_mujoco(qpos[3], qpos[4], qpos[5], qpos[6])
+    out[6], out[7], out[8] = quaternion_to_euler(qw, qx, qy, qz)
     out[9], out[10], out[11] = flip_yz(qvel[3], qvel[4], qvel[5])
     out[12], out[13], out[14], out[15] = act[0], act[1], act[2], act[3]
 
 
-@kernel
+@inline_kernel
 def to_mujoco(state, qpos, qvel, act):
     """Writes a 16-state into MuJoCo's qpos, qvel and act of the free body."""
     phi, theta, psi = state[6], state[7], state[8]
     qpos[0], qpos[1], qpos[2] = flip_yz(state[0], state[1], state[2])
-    qpos[3], qpos[4], qpos[5], qpos[6] = quaternion_ned_to_mujoco(*euler_to_quaternion(phi, theta, psi))
-    qvel[0], qvel[1], qvel[2] = flip_yz(*rotate(body_to_earth(phi, theta, psi), state[3], state[4], state[5]))
+    qw, qx, qy, qz = euler_to_quaternion(phi, theta, psi)
+    qpos[3], qpos[4], qpos[5], qpos[6] = quaternion_ned_to_mujoco(qw, qx, qy, qz)
+    x, y, z = rotate(body_to_earth(phi, theta, psi), state[3], state[4], state[5])
+    qvel[0], qvel[1], qvel[2] = flip_yz(x, y, z)
     qvel[3], qvel[4], qvel[5] = flip_yz(state[9], state[10], state[11])
     act[0], act[1], act[2], act[3] = state[12], state[13], state[14], state[15]

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .compiled import EULER_SINGULAR, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, kernel
+from .compiled import EULER_SINGULAR, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, inline_kernel, kernel
 from .errors import EulerSingularityError, RotorConvergenceError
 from .helicopter import rotor_and_flybar
 from .params import R50, Params
@@ -41,7 +41,7 @@ def derivatives_into(pv, with_rotor, s, u, out):
     return converged
 
 
-@kernel
+@inline_kernel
 def _stage(pv, with_rotor, s, u, out):
     """`derivatives_into` with the status of the stage: OK, ROTOR_DID_NOT_CONVERGE, EULER_SINGULAR."""
     if abs(math.cos(s[7])) < COS_THETA_MIN:
@@ -49,7 +49,7 @@ def _stage(pv, with_rotor, s, u, out):
     return OK if derivatives_into(pv, with_rotor, s, u, out) else ROTOR_DID_NOT_CONVERGE
 
 
-@kernel
+@inline_kernel
 def _advance(s, dt, k, out):
     """out = s + dt k, the state of an RK4 stage."""
     for i in range(16):

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .compiled import kernel
+from .compiled import inline_kernel
 from .errors import EulerSingularityError
 from .frames import body_to_earth_of, rotate
 from .params import PARAM_INDEX, Params
@@ -23,20 +23,20 @@ _M, _G = PARAM_INDEX["m"], PARAM_INDEX["g"]
 _I_XX, _I_YY, _I_ZZ = PARAM_INDEX["I_xx"], PARAM_INDEX["I_yy"], PARAM_INDEX["I_zz"]
 
 
-@kernel
+@inline_kernel
 def weight_in_body(pv, phi, theta):
     """Weight in the body frame, m g (-sin theta, sin phi cos theta, cos phi cos theta) (5.9)."""
     return weight_of(pv, math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta))
 
 
-@kernel
+@inline_kernel
 def weight_of(pv, sf, cf, st, ct):
     """`weight_in_body` from the sines and cosines of phi and theta."""
     mg = pv[_M] * pv[_G]
     return -mg * st, mg * sf * ct, mg * cf * ct
 
 
-@kernel
+@inline_kernel
 def euler_equations(pv, p, q, r, L, M, N):
     """Euler's equations for principal axes (4.27): (p', q', r')."""
     return (
@@ -46,20 +46,20 @@ def euler_equations(pv, p, q, r, L, M, N):
     )
 
 
-@kernel
+@inline_kernel
 def euler_kinematics(phi, theta, p, q, r):
     """(phi', theta', psi') from body rates (4.26); not defined where cos(theta) = 0."""
     return euler_kinematics_of(math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta), p, q, r)
 
 
-@kernel
+@inline_kernel
 def euler_kinematics_of(sf, cf, st, ct, p, q, r):
     """`euler_kinematics` from the sines and cosines of phi and theta."""
     tt = st / ct
     return p + sf * tt * q + cf * tt * r, cf * q - sf * r, (sf * q + cf * r) / ct
 
 
-@kernel
+@inline_kernel
 def body_derivatives(pv, s, f_x, f_y, f_z, L, M, N, out):
     """Writes d/dt of (x, y, z, u, v, w, phi, theta, psi, p, q, r) of the state `s` into out[0:12],
     under the force (f_x, f_y, f_z) + gravity and the torque (L, M, N).

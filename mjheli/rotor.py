@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .compiled import kernel
+from .compiled import inline_kernel
 from .errors import RotorConvergenceError
 from .params import PARAM_INDEX, Params
 
@@ -27,7 +27,7 @@ _L_M, _Y_M, _H_M, _L_T, _H_T = (PARAM_INDEX[name] for name in ("l_m", "y_m", "h_
 _GAMMA_E = PARAM_INDEX["gamma_e"]
 
 
-@kernel
+@inline_kernel
 def flapping(pv, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
     """(beta_1s, beta_1c) [rad] of the main rotor's tip-path plane, (6.18)-(6.19), mrflap.m.
 
@@ -58,14 +58,14 @@ def flapping(pv, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
     return beta_1s, beta_1c
 
 
-@kernel
+@inline_kernel
 def flapping_per_inflow(pv, u, v):
     """d(beta_1s, beta_1c) / d v_i: the flapping is affine in v_i (its 2 mu lambda terms)."""
     scale = 2.0 / (pv[_OMEGA] * pv[_R]) ** 2
     return scale * v, scale * u
 
 
-@kernel
+@inline_kernel
 def _inflow_map(pv, u, v, w_r, theta_0, v_i, dw_r):
     """One pass of (6.1)-(6.6) at a guessed v_i: (T, G(v_i), dG/dv_i).
 
@@ -89,7 +89,7 @@ def _inflow_map(pv, u, v, w_r, theta_0, v_i, dw_r):
     return thrust, g, d_g2 / (2.0 * g)
 
 
-@kernel
+@inline_kernel
 def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
     """(T, v_i, converged): the root of h(v_i) = v_i - G(v_i) by Newton's method in a shrinking bracket.
 
@@ -123,7 +123,7 @@ def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
     return math.nan, math.nan, False
 
 
-@kernel
+@inline_kernel
 def main_rotor(pv, u, v, w, p, q, A_MR, B_MR, theta_0):
     """(T, v_i, beta_1s, beta_1c, converged): thrust, inflow and flapping solved together; the
     flapping needs v_i (6.18)-(6.19), the thrust needs the flapping (6.3).
@@ -139,20 +139,20 @@ def main_rotor(pv, u, v, w, p, q, A_MR, B_MR, theta_0):
     return thrust, v_i, beta_1s + d_beta_1s * v_i, beta_1c + d_beta_1c * v_i, converged
 
 
-@kernel
+@inline_kernel
 def drag(pv, T):
     """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
     magnitude = abs(T)
     return -(pv[_A_Q] * magnitude * math.sqrt(magnitude) + pv[_B_Q])
 
 
-@kernel
+@inline_kernel
 def mix(pv, A_SP, B_SP, beta_CR1s, beta_CR1c):
     """Main-rotor cyclic (A_MR, B_MR) [rad] from swash plate and control rotor (6.10)-(6.11)."""
     return pv[_K_MR] * A_SP + pv[_K_CR] * beta_CR1s, pv[_K_MR] * B_SP - pv[_K_CR] * beta_CR1c
 
 
-@kernel
+@inline_kernel
 def wrench(pv, T, u_ped, beta_1s, beta_1c):
     """(f_x, f_y, f_z, L, M, N, T_TR, Q): the main rotor along the TPP normal (5.12), its drag
     torque along the same normal (5.24), (5.28), the tail rotor (6.9), moments about the COG
@@ -178,7 +178,7 @@ def wrench(pv, T, u_ped, beta_1s, beta_1c):
     )
 
 
-@kernel
+@inline_kernel
 def control_rotor_rates(pv, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, A_SP, B_SP, p, q, p_dot, q_dot):
     """Time derivatives of (beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot), docs/model.md 10.
 
@@ -201,7 +201,7 @@ def control_rotor_rates(pv, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, 
     return beta_CR1s_dot, beta_CR1c_dot, s_ddot, c_ddot
 
 
-@kernel
+@inline_kernel
 def rotor(pv, u, v, w, p, q, beta_CR1s, beta_CR1c, u_lat, u_long, u_col, u_ped):
     """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench.
 
