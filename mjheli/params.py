@@ -176,7 +176,11 @@ class Params:
     def vector(self) -> np.ndarray:
         """The fields and derived values as one read-only float64 array, laid out by
         `PARAM_INDEX`: what the compiled kernels take, so another file needs no recompilation."""
-        vector = np.array([getattr(self, name) for name in VECTOR_FIELDS], dtype=np.float64)
+        values = [getattr(self, name) for name in VECTOR_FIELDS[: -len(_RECIPROCALS)]]
+        # reciprocals, so that the kernels multiply where they would divide on every stage
+        values += [1.0 / self.Omega, 1.0 / (self.Omega * self.R), 1.0 / (2.0 * self.rho * self.A), 1.0 / self.l_t,
+                   1.0 / self.m, 1.0 / self.I_xx, 1.0 / self.I_yy, 1.0 / self.I_zz]
+        vector = np.array(values, dtype=np.float64)
         vector.flags.writeable = False
         return vector
 
@@ -186,7 +190,8 @@ class Params:
 
 
 # The layout of `Params.vector`: the file's fields, then the derived values the kernels use.
-VECTOR_FIELDS = (*UNITS, "A", "gamma_e", "thrust_constant")
+_RECIPROCALS = ("inv_Omega", "inv_tip_speed", "inv_two_rho_A", "inv_l_t", "inv_m", "inv_I_xx", "inv_I_yy", "inv_I_zz")
+VECTOR_FIELDS = (*UNITS, "A", "gamma_e", "thrust_constant", *_RECIPROCALS)
 PARAM_INDEX = {name: index for index, name in enumerate(VECTOR_FIELDS)}
 
 

@@ -21,6 +21,7 @@ COS_THETA_MIN = 1e-6
 
 _M, _G = PARAM_INDEX["m"], PARAM_INDEX["g"]
 _I_XX, _I_YY, _I_ZZ = PARAM_INDEX["I_xx"], PARAM_INDEX["I_yy"], PARAM_INDEX["I_zz"]
+_INV_M, _INV_I_XX, _INV_I_YY, _INV_I_ZZ = (PARAM_INDEX[name] for name in ("inv_m", "inv_I_xx", "inv_I_yy", "inv_I_zz"))
 
 
 @inline_kernel
@@ -40,9 +41,9 @@ def weight_of(pv, sf, cf, st, ct):
 def euler_equations(pv, p, q, r, L, M, N):
     """Euler's equations for principal axes (4.27): (p', q', r')."""
     return (
-        ((pv[_I_YY] - pv[_I_ZZ]) * q * r + L) / pv[_I_XX],
-        ((pv[_I_ZZ] - pv[_I_XX]) * p * r + M) / pv[_I_YY],
-        ((pv[_I_XX] - pv[_I_YY]) * p * q + N) / pv[_I_ZZ],
+        ((pv[_I_YY] - pv[_I_ZZ]) * q * r + L) * pv[_INV_I_XX],
+        ((pv[_I_ZZ] - pv[_I_XX]) * p * r + M) * pv[_INV_I_YY],
+        ((pv[_I_XX] - pv[_I_YY]) * p * q + N) * pv[_INV_I_ZZ],
     )
 
 
@@ -70,7 +71,7 @@ def body_derivatives(pv, s, f_x, f_y, f_z, L, M, N, out):
     u, v, w, p, q, r = s[3], s[4], s[5], s[9], s[10], s[11]
     sf, cf, st, ct, sp, cp = math.sin(s[6]), math.cos(s[6]), math.sin(s[7]), math.cos(s[7]), math.sin(s[8]), math.cos(s[8])
     g_x, g_y, g_z = weight_of(pv, sf, cf, st, ct)
-    inv_m = 1.0 / pv[_M]
+    inv_m = pv[_INV_M]
     out[0], out[1], out[2] = rotate(body_to_earth_of(sf, cf, st, ct, sp, cp), u, v, w)
     out[3] = (f_x + g_x) * inv_m - q * w + r * v
     out[4] = (f_y + g_y) * inv_m + p * w - r * u

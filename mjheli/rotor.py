@@ -20,11 +20,13 @@ _TOLERANCE = 1e-12  # m/s, on the induced velocity
 _MAX_ITERATIONS = 60
 
 # Where the kernels find each parameter in Params.vector (compile-time constants).
-_R, _OMEGA, _RHO, _AREA = PARAM_INDEX["R"], PARAM_INDEX["Omega"], PARAM_INDEX["rho"], PARAM_INDEX["A"]
+_R, _OMEGA = PARAM_INDEX["R"], PARAM_INDEX["Omega"]
 _THRUST_CONSTANT, _I_S, _FLAP_RATE = PARAM_INDEX["thrust_constant"], PARAM_INDEX["i_s"], PARAM_INDEX["flap_rate_gain"]
 _A_Q, _B_Q, _K_MR, _K_CR = PARAM_INDEX["A_Q"], PARAM_INDEX["B_Q"], PARAM_INDEX["K_MR"], PARAM_INDEX["K_CR"]
 _L_M, _Y_M, _H_M, _L_T, _H_T = (PARAM_INDEX[name] for name in ("l_m", "y_m", "h_m", "l_t", "h_t"))
 _GAMMA_E = PARAM_INDEX["gamma_e"]
+_INV_OMEGA, _INV_TIP_SPEED = PARAM_INDEX["inv_Omega"], PARAM_INDEX["inv_tip_speed"]
+_INV_TWO_RHO_A, _INV_L_T = PARAM_INDEX["inv_two_rho_A"], PARAM_INDEX["inv_l_t"]
 
 
 @inline_kernel
@@ -41,8 +43,7 @@ def flapping(pv, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
 
     with k = `flap_rate_gain`. The pitch-rate term keeps the report's sign (section 12, item 7).
     """
-    inv_omega = 1.0 / pv[_OMEGA]
-    inv_tip_speed = inv_omega / pv[_R]
+    inv_omega, inv_tip_speed = pv[_INV_OMEGA], pv[_INV_TIP_SPEED]
     mu_u, mu_v = u * inv_tip_speed, v * inv_tip_speed
     two_lambda = 2.0 * (v_i - w) * inv_tip_speed
     dihedral = (8.0 / 3.0) * theta_0
@@ -61,7 +62,7 @@ def flapping(pv, p, q, A_MR, B_MR, u, v, w, v_i, theta_0):
 @inline_kernel
 def flapping_per_inflow(pv, u, v):
     """d(beta_1s, beta_1c) / d v_i: the flapping is affine in v_i (its 2 mu lambda terms)."""
-    scale = 2.0 / (pv[_OMEGA] * pv[_R]) ** 2
+    scale = 2.0 * pv[_INV_TIP_SPEED] * pv[_INV_TIP_SPEED]
     return scale * v, scale * u
 
 
@@ -73,20 +74,19 @@ def _inflow_map(pv, u, v, w_r, theta_0, v_i, dw_r):
     (non-zero when the flapping, and so the disc's tilt, depends on v_i). G is the inflow that
     the thrust at v_i demands; the solution is its fixed point.
     """
-    k_thrust = pv[_THRUST_CONSTANT]
-    two_rho_a = 2.0 * pv[_RHO] * pv[_AREA]
+    k_thrust, inv_two_rho_a = pv[_THRUST_CONSTANT], pv[_INV_TWO_RHO_A]
     thrust = (w_r + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0 - v_i) * k_thrust  # (6.1), (6.7)
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
-    t = thrust / two_rho_a
+    t = thrust * inv_two_rho_a
     root = math.sqrt(half_vhat2 * half_vhat2 + t * t)
     g2 = max(root - half_vhat2, 0.0)  # (6.2): v_i^2, >= 0 up to rounding
     g = math.sqrt(g2)
     if g == 0.0:
         return thrust, 0.0, 0.0
     d_half_vhat2 = w_r * dw_r - dw_r * v_i - w_r
-    d_t = k_thrust * (dw_r - 1.0) / two_rho_a
+    d_t = k_thrust * (dw_r - 1.0) * inv_two_rho_a
     d_g2 = (half_vhat2 * d_half_vhat2 + t * d_t) / root - d_half_vhat2
-    return thrust, g, d_g2 / (2.0 * g)
+    return thrust, g, 0.5 * d_g2 / g
 
 
 @inline_kernel
@@ -99,7 +99,7 @@ def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
     report iterated 10 times from the previous sample; this converges from a fixed start, the
     exact hover solution v^2 = a (w_b - v), so the result is a function of the arguments alone.
     """
-    a = pv[_THRUST_CONSTANT] / (2.0 * pv[_RHO] * pv[_AREA])
+    a = pv[_THRUST_CONSTANT] * pv[_INV_TWO_RHO_A]
     w_b0 = w_r0 + (2.0 / 3.0) * pv[_OMEGA] * pv[_R] * theta_0
     v_i = 0.5 * (math.sqrt(a * a + 4.0 * a * w_b0) - a) if w_b0 > 0.0 else 0.0
     low, high = 0.0, math.inf
@@ -168,7 +168,7 @@ def wrench(pv, T, u_ped, beta_1s, beta_1c):
     r_x, r_y, r_z = pv[_L_M], pv[_Y_M], -pv[_H_M]  # main-rotor hub
     t_x, t_z = -pv[_L_T], -pv[_H_T]  # tail-rotor hub (y = 0)
     yaw_main = r_x * f_y - r_y * f_x + q_drag * cb1s * cb1c  # what the tail rotor cancels
-    t_tr = yaw_main / pv[_L_T] - u_ped
+    t_tr = yaw_main * pv[_INV_L_T] - u_ped
     return (
         f_x, f_y + t_tr, f_z,
         r_y * f_z - r_z * f_y - t_z * t_tr + q_drag * sb1c,

@@ -2,10 +2,11 @@
 
     python scripts/bench.py [--steps N] [--flight SECONDS] [--batch N] [--batch-seconds S]
 
-Everything is timed in one run on the same machine, each figure the best of a few repeats, and
-reported per 1 ms physics step as a ratio to the baseline: a bare RK4 `mj_step` of the plant's
-own model with no control callback, run in C (`mj_step(model, data, nstep)`). The targets are
-those of the compiled-physics issue:
+Everything is timed in one run on the same machine and reported per 1 ms physics step as a ratio
+to the baseline: a bare RK4 `mj_step` of the plant's own model with no control callback, run in
+C (`mj_step(model, data, nstep)`). Each measurement alternates with the baseline, REPEATS times,
+and each side keeps its best, so that a machine whose speed drifts during the run (a shared or
+throttled one) still gives a fair ratio. The targets are those of the compiled-physics issue:
 
     MuJoCo plant step, Python callback (compiled rotor)         <= 2.5 x bare
     MuJoCo plant step, native callback                          <= 1.3 x bare
@@ -38,7 +39,7 @@ from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.recording import log_flight, new_stream, save_recording
 
-REPEATS = 3
+REPEATS = 5
 CASE = DEFAULT_CASE  # the `mjheli fly` default: every axis moves
 TARGETS = {  # ratio to a bare mj_step, per physics step (per flight-step for the batches)
     "plant_python_callback": 2.5,
@@ -61,16 +62,38 @@ def _best_s(action) -> float:
     return best
 
 
-def _bare_step_us(steps: int) -> float:
+class Baseline:
     """A bare RK4 mj_step of the plant's model in C, no control callback installed."""
-    plant = MujocoPlant()
-    plant.reset(trim().state)
-    installed = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(None)
-    try:
-        return _best_s(lambda _: mujoco.mj_step(plant.model, plant.data, steps)) / steps * 1e6
-    finally:
-        mujoco.set_mjcb_control(installed)
+
+    def __init__(self, steps: int):
+        self.steps = steps
+        self.plant = MujocoPlant()
+        self.plant.reset(trim().state)
+        self.best_us = float("inf")
+
+    def __call__(self) -> float:
+        installed = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(None)
+        try:
+            start = time.perf_counter()
+            mujoco.mj_step(self.plant.model, self.plant.data, self.steps)
+            us = (time.perf_counter() - start) / self.steps * 1e6
+        finally:
+            mujoco.set_mjcb_control(installed)
+        self.best_us = min(self.best_us, us)
+        return us
+
+
+def _against(baseline: Baseline, action, steps: int) -> tuple[float, float]:
+    """(us per step of `action()`, which runs `steps` physics steps; its ratio to the baseline):
+    the best of REPEATS runs of each, interleaved."""
+    best, bare = float("inf"), float("inf")
+    for _ in range(REPEATS):
+        bare = min(bare, baseline())
+        start = time.perf_counter()
+        action()
+        best = min(best, (time.perf_counter() - start) / steps * 1e6)
+    return best, best / bare
 
 
 def _startup_s() -> float:
@@ -114,21 +137,20 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     if steps < 3 or batch < 1 or not (math.isfinite(flight) and flight > 0.0 and batch_seconds > 0.0):
         raise ValueError(f"need steps >= 3, batch >= 1 and positive flights, got {steps}, {batch}, {flight}, {batch_seconds}")
     hover = trim()
-    bare = _bare_step_us(steps)
-
+    baseline = Baseline(steps)
     timings = {}
     for name, native in (("plant_python_callback", False), ("plant_native_callback", True)):
         plant = MujocoPlant(native=native)
         plant.reset(hover.state)
         plant.step(hover.inputs, 10)
         count = steps if native else max(3, steps // 4)
-        timings[name] = _best_s(lambda _, p=plant, c=count: p.step(hover.inputs, c)) / count * 1e6
+        timings[name] = _against(baseline, lambda p=plant, c=count: p.step(hover.inputs, c), count)
 
     controller = HoverController("derived")
     start = initial_state(SCENARIOS[case].offsets)
     fly(ReferenceModel(), controller, start, 0.04)  # compiled before timing
-    loop_steps = round(flight / 0.001)
-    timings["reference_closed_loop"] = _best_s(lambda _: fly(ReferenceModel(), controller, start, flight)) / loop_steps * 1e6
+    timings["reference_closed_loop"] = _against(baseline, lambda: fly(ReferenceModel(), controller, start, flight),
+                                                round(flight / 0.001))
 
     rng = np.random.default_rng(1)
     starts = np.tile(trim().state, (batch, 1))
@@ -137,13 +159,13 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     flight_steps = batch * round(batch_seconds / 0.001)
     for name, plant_name in (("batch", "reference"), ("mujoco_batch", "mujoco")):
         fly_batch(starts[:2], 0.04, plant=plant_name)  # compiled before timing
-        timings[name] = _best_s(lambda _, p=plant_name: fly_batch(starts, batch_seconds, plant=p)) / flight_steps * 1e6
+        timings[name] = _against(baseline, lambda p=plant_name: fly_batch(starts, batch_seconds, plant=p), flight_steps)
 
-    result: dict[str, float] = {"bare_mj_step_us": bare}
-    for name, us in timings.items():
+    result: dict[str, float] = {"bare_mj_step_us": baseline.best_us}
+    for name, (us, ratio) in timings.items():
         result[f"{name}_us"] = us
-        result[f"{name}_over_bare"] = us / bare
-    result["reference_closed_loop_real_time_factor"] = 1e3 / timings["reference_closed_loop"]
+        result[f"{name}_over_bare"] = ratio
+    result["reference_closed_loop_real_time_factor"] = 1e3 / timings["reference_closed_loop"][0]
     result["batch_flights"] = batch
     result["batch_seconds"] = batch_seconds
     result.update(run_logging(flight, case))
@@ -167,7 +189,7 @@ def main(argv: list[str] | None = None) -> None:
     if not (math.isfinite(args.flight) and args.flight > 0.0 and math.isfinite(args.batch_seconds) and args.batch_seconds > 0.0):
         parser.error("--flight and --batch-seconds must be positive and finite")
     r = run(args.steps, args.flight, args.batch, args.batch_seconds, args.case, startup=not args.no_startup)
-    print(f"{'bare RK4 mj_step (baseline)':<48}{r['bare_mj_step_us']:8.2f} us")
+    print(f"{'bare RK4 mj_step (baseline, best)':<48}{r['bare_mj_step_us']:8.2f} us")
     labels = {
         "plant_python_callback": "MuJoCo plant step, Python callback",
         "plant_native_callback": "MuJoCo plant step, native callback",

@@ -32,8 +32,8 @@ def test_bench_run_returns_positive_finite_timings():
     for key, value in result.items():
         assert math.isfinite(value) and value > 0, key
     assert result["logging_case"] == bench.CASE and result["logging_samples"] == 26  # t = 0, 20 ms, ..., 0.5 s
-    for name in bench.TARGETS:
-        assert result[f"{name}_over_bare"] == pytest.approx(result[f"{name}_us"] / result["bare_mj_step_us"], rel=1e-12)
+    for name in bench.TARGETS:  # each ratio is against the baseline timed beside it, never faster than the best
+        assert result[f"{name}_over_bare"] <= result[f"{name}_us"] / result["bare_mj_step_us"] * (1 + 1e-12)
 
 
 def test_bench_main_prints_each_ratio_against_its_target(capsys):
