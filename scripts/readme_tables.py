@@ -1,16 +1,19 @@
-"""README.md's table of Table 11.5 times, regenerated from the program's own output.
+"""README.md's tables, regenerated from the program's own output.
 
-    python scripts/readme_tables.py [--readme README.md] [--duration 30] [--cases 1 2 ...]
+    python scripts/readme_tables.py [--readme README.md] [--duration 30] [--cases 1 2 ...] [--bench]
 
 Flies the cases with both designs on the MuJoCo plant (`mjheli.scenario_table.run_scenarios`,
 about 40 s for all ten) and rewrites what lies between the lines `<!-- table-11-5 start -->` and
-`<!-- table-11-5 end -->` of the README; the rest of the file is left as it is. So the times the
-README shows are the ones the code gives, not ones typed in.
+`<!-- table-11-5 end -->` of the README; with --bench it also runs scripts/bench.py's `run` (about
+three minutes) and rewrites the block between `<!-- bench start -->` and `<!-- bench end -->`.
+The rest of the file is left as it is, so the figures the README shows are the ones the code
+gives, not ones typed in.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 from pathlib import Path
 
 from mjheli.cli import duration_argument
@@ -19,6 +22,7 @@ from mjheli.scenarios import SCENARIOS
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 START, END = "<!-- table-11-5 start -->", "<!-- table-11-5 end -->"
+BENCH_START, BENCH_END = "<!-- bench start -->", "<!-- bench end -->"
 DESIGNS = ("derived", "paper")  # the table's columns, in this order
 
 
@@ -42,22 +46,60 @@ def table_11_5(results: list[ScenarioResult]) -> str:
     return "\n".join(lines)
 
 
-def replace_block(text: str, block: str) -> str:
-    """`text` with the lines between the START and END markers replaced by `block`."""
-    start, end = text.find(START), text.find(END)
+def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
+    """The markdown table of scripts/bench.py's `run` result."""
+    labels = {
+        "plant_python_callback": "MuJoCo plant step, Python callback (compiled rotor)",
+        "plant_native_callback": "MuJoCo plant step, native callback",
+        "reference_closed_loop": "reference model, closed-loop flight, per step",
+        "batch": f"batch of {result['batch_flights']:g} flights, reference model, per flight-step",
+        "mujoco_batch": f"batch of {result['batch_flights']:g} flights, MuJoCo (`mujoco.rollout`), per flight-step",
+    }
+    lines = ["| what | time | ratio to a bare step | target |", "|---|---|---|---|",
+             f"| bare RK4 `mj_step` of the plant's model (best of the run) | {result['bare_mj_step_us']:.2f} us | 1 | |"]
+    for name, label in labels.items():
+        ratio = result[f"{name}_over_bare"]
+        met = "met" if ratio <= targets[name] else "missed"
+        lines.append(f"| {label} | {result[f'{name}_us']:.2f} us | {ratio:.3f} | <= {targets[name]:g}: {met} |")
+    factor = result["reference_closed_loop_real_time_factor"]
+    lines.append(f"| reference model, real-time factor of the closed loop | {factor:.0f} x | | |")
+    if "startup_s" in result:
+        lines.append(f"| `mjheli fly --headless` in a fresh process, kernels cached | {result['startup_s']:.2f} s | | <= 2 s |")
+    share = result["logging_share_of_flight"]
+    lines.append(f"| rerun logging of a 20 s MuJoCo flight (written, synced, read back) | {result['save_recording_wall_s']:.3f} s "
+                 f"| {share:.0%} of the flight | |")
+    return "\n".join(lines)
+
+
+def replace_block(text: str, block: str, start_marker: str = START, end_marker: str = END) -> str:
+    """`text` with the lines between the two markers replaced by `block`."""
+    start, end = text.find(start_marker), text.find(end_marker)
     if start < 0 or end < start:
-        raise ValueError(f"the README has no {START} ... {END} block")
-    head = text[: start + len(START)]
+        raise ValueError(f"the README has no {start_marker} ... {end_marker} block")
+    head = text[: start + len(start_marker)]
     return f"{head}\n{block}\n{text[end:]}"
 
 
-def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0) -> str:
-    """Fly `cases` with both designs on the MuJoCo plant, write their table into `readme` and return it."""
+def _rewrite(readme: Path, block: str, *markers: str) -> None:
+    """Write `block` into `readme`, read again now: it may have changed while the flights ran."""
+    readme.write_text(replace_block(readme.read_text(), block, *markers))
+
+
+def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False) -> str:
+    """Fly `cases` with both designs on the MuJoCo plant, write their table into `readme` and return
+    it; with `bench`, the benchmark's table too."""
     readme = Path(readme)
-    text = readme.read_text()
-    replace_block(text, "")  # the markers are there: check before the flights
+    replace_block(readme.read_text(), "")  # the markers are there: check before the flights
+    if bench:
+        replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
     table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=DESIGNS, duration=duration))
-    readme.write_text(replace_block(text, table))
+    _rewrite(readme, table)
+    if bench:
+        spec = importlib.util.spec_from_file_location("bench", Path(__file__).with_name("bench.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        table += "\n\n" + bench_table(module.run(), module.TARGETS)
+        _rewrite(readme, table.split("\n\n", 1)[1], BENCH_START, BENCH_END)
     return table
 
 
@@ -66,8 +108,9 @@ def main(argv=None) -> None:
     parser.add_argument("--readme", type=Path, default=README, help="the file to rewrite (default: the repository's)")
     parser.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
     parser.add_argument("--cases", type=int, nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
+    parser.add_argument("--bench", action="store_true", help="also run scripts/bench.py and write its table")
     args = parser.parse_args(argv)
-    print(run(args.readme, args.cases, args.duration))
+    print(run(args.readme, args.cases, args.duration, args.bench))
 
 
 if __name__ == "__main__":
