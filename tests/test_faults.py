@@ -222,7 +222,8 @@ def test_plants_stepped_from_several_threads_fly_as_they_do_alone():
     for thread in threads:
         thread.start()
     for _ in range(5):
-        MujocoPlant()  # plants built while the others step
+        MujocoPlant()  # plants built while the others step, and a model of MuJoCo's own
+        mujoco.MjModel.from_xml_string("<mujoco><worldbody><body><freejoint/><geom size='.1'/></body></worldbody></mujoco>")
     for thread in threads:
         thread.join(timeout=120)
     assert not errors
