@@ -17,9 +17,10 @@ import numpy as np
 
 from . import native, plant
 from .closed_loop import MEASURED, note_sample, note_saturation, pick_design, stack_designs
-from .compiled import OK, kernel
-from .controller import SAMPLE_TIME, update_into
-from .errors import InputError
+from .compiled import NOT_FINITE, OK, kernel
+from .controller import SAMPLE_TIME, HoverController, update_into
+from .errors import MjheliError
+from .flight import fly, saturation_share, time_to_hover
 from .mujoco_state import from_mujoco, to_mujoco
 
 _FULL = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -56,12 +57,11 @@ def _full_state(state, qpos, qvel, act):
 
 def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timestep) -> tuple[np.ndarray, list[str]]:
     """The outcome table of `mjheli.closed_loop.fly_batch_kernel`, flown on the MuJoCo plant, and
-    the warnings MuJoCo gave while it ran (about flights that then failed)."""
+    the warnings MuJoCo gave while it ran (about flights that then failed). Where the native
+    callback is off (NUMBA_DISABLE_JIT, a failed check, a user's own callback), the flights are
+    flown one after the other on `MujocoPlant`s instead, with the same outcome."""
     if not plant._native_installed():
-        raise InputError(
-            "the MuJoCo batch needs the native control callback, which is off here "
-            f"({native.failure() or 'a control callback of your own is installed'}); use plant='reference'"
-        )
+        return _one_by_one(starts, parameter_sets, flight_designs, n_rows, timestep), []
     count = len(starts)
     models: dict[int, mujoco.MjModel] = {}
     for p in parameter_sets:
@@ -123,3 +123,25 @@ def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timest
     outcome[:, 2] = np.where((outcome[:, 0] == OK) & (entered >= 0), entered * SAMPLE_TIME, -1.0)
     outcome[active, 1] = n_rows
     return outcome, messages
+
+
+def _one_by_one(starts, parameter_sets, flight_designs, n_rows, timestep) -> np.ndarray:
+    """The outcome table from single flights of `mjheli.flight.fly` on MuJoCo plants."""
+    outcome = np.zeros((len(starts), 39))
+    duration = (n_rows - 1) * SAMPLE_TIME
+    for i, (start, p, design) in enumerate(zip(starts, parameter_sets, flight_designs)):
+        mujoco_plant = plant.MujocoPlant(p, timestep)
+        try:
+            flight = fly(mujoco_plant, HoverController(design), start, duration)
+        except MjheliError:
+            outcome[i, 0] = NOT_FINITE  # the plant diverged (its error says how)
+            outcome[i, 1] = int(mujoco_plant.time / SAMPLE_TIME + 1e-9)
+            outcome[i, 2] = -1.0
+            outcome[i, 23:39] = mujoco_plant.state
+            continue
+        hover = time_to_hover(flight)
+        outcome[i, 1], outcome[i, 2] = n_rows, -1.0 if hover is None else hover
+        outcome[i, 3:19] = np.abs(flight.state).max(axis=0)
+        outcome[i, 19:23] = list(saturation_share(flight).values())
+        outcome[i, 23:39] = flight.state[-1]
+    return outcome

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import mjheli.plant
 from mjheli import R50, MujocoPlant, ReferenceModel, trim
 from mjheli.batch import fly_batch
 from mjheli.controller import HoverController
@@ -153,12 +154,19 @@ def test_the_mujoco_batch_reports_a_failing_flight(ten_cases):
     assert np.isfinite(batch.time_to_hover[0]) and batch.failed_at[1] == 0.0
 
 
-def test_reference_and_mujoco_plants_agree_through_the_batches(ten_cases):
-    """Case 10 for 2 s: the two batches, like the two plants, agree to 1e-9."""
-    reference = fly_batch(ten_cases[[9]], 2.0)
-    mujoco_batch = fly_batch(ten_cases[[9]], 2.0, plant="mujoco")
-    np.testing.assert_allclose(reference.final, mujoco_batch.final, rtol=0, atol=1e-9)
-    assert trim().residual < 1e-12
+@pytest.mark.agreement
+def test_reference_and_mujoco_plants_agree_through_the_batches():
+    """The plants' agreement holds on the batch paths too: 20 random starts near hover flown 1 s
+    closed loop by both batches end within 1e-11 of each other in velocity and rates."""
+    rng = np.random.default_rng(2)
+    starts = np.tile(trim().state, (20, 1))
+    starts[:, 3:6] += rng.normal(0.0, 0.5, (20, 3))
+    starts[:, 6:9] += rng.normal(0.0, 0.05, (20, 3))
+    starts[:, 9:12] += rng.normal(0.0, 0.1, (20, 3))
+    reference = fly_batch(starts, 1.0)
+    mujoco_batch = fly_batch(starts, 1.0, plant="mujoco")
+    difference = np.abs(reference.final - mujoco_batch.final)
+    assert difference[:, 3:6].max() < 1e-11 and difference[:, 9:12].max() < 1e-11, difference.max(axis=0)
 
 
 @pytest.mark.slow
@@ -176,3 +184,17 @@ def test_the_first_run_says_it_compiles_and_the_cache_is_where_the_user_wants_it
     second = subprocess.run(command, capture_output=True, text=True, env=environment, cwd=tmp_path, timeout=600)
     assert second.returncode == 0 and "compiling" not in second.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cache"]
+
+
+def test_the_mujoco_batch_without_the_native_callback_flies_plant_by_plant(monkeypatch, ten_cases):
+    """Where the native callback is off, the MuJoCo batch flies the flights one by one on MuJoCo
+    plants (Python callback) and gives the same outcomes as the native batch."""
+    starts = ten_cases[[9, 9]].copy()
+    starts[1, 5] = 1e4
+    native_batch = fly_batch(starts, 2.0, plant="mujoco")
+    monkeypatch.setattr(mjheli.plant, "_native_installed", lambda: False)
+    plain = fly_batch(starts, 2.0, plant="mujoco")
+    assert plain.outcome[0] == native_batch.outcome[0] == "hover"
+    assert plain.outcome[1] == "diverged" and plain.failed_at[1] == 0.0
+    assert plain.time_to_hover[0] == native_batch.time_to_hover[0]
+    np.testing.assert_allclose(plain.final[0], native_batch.final[0], rtol=0, atol=1e-12)

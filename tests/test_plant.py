@@ -145,9 +145,10 @@ def test_nasa_tumbling_brick_body_rates():
 
 @pytest.mark.slow
 @pytest.mark.agreement
-def test_agrees_with_reference_from_random_states_near_hover():
+@pytest.mark.parametrize("native", [True, False], ids=["native_callback", "python_callback"])
+def test_agrees_with_reference_from_random_states_near_hover(native):
     rng = np.random.default_rng(2)
-    plant, reference = MujocoPlant(), ReferenceModel()
+    plant, reference = MujocoPlant(native=native), ReferenceModel()
     worst = dict(velocity=0.0, attitude=0.0, rates=0.0)
     for _ in range(20):
         state, inputs = near_hover(rng)
