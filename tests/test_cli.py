@@ -230,6 +230,7 @@ def test_a_replay_that_drifts_is_kept_up_to_where_it_stopped(tmp_path, monkeypat
     assert list(times) == [500_000_000] and "the reference replay stopped following the flight at t = 0.5 s" in text[0][0]
 
 
+@pytest.mark.slow  # a separate process
 @pytest.mark.parametrize("reader", ["head -1", "gone before the first line"])
 def test_fly_into_a_pipe_whose_reader_left_ends_quietly(reader, tmp_path):
     """`mjheli fly | head -1`, and a reader that left before anything was printed: no BrokenPipeError

@@ -181,6 +181,7 @@ def test_a_divergence_leads_with_one_sentence_naming_the_worst_state(kind):
         assert rest and "qpos" in rest[0]
 
 
+@pytest.mark.slow  # a separate process
 def test_mujoco_warnings_print_nothing_and_write_no_log(tmp_path):
     """A diverging MuJoCo step in a fresh process, in an empty working directory: MuJoCo's
     'WARNING: Nan, Inf or huge value' reaches the error, not the console, and no

@@ -189,6 +189,7 @@ save_recording(fly(make_plant("mujoco"), HoverController("derived"), start, 0.2)
 """
 
 
+@pytest.mark.slow  # a separate process
 @pytest.mark.parametrize("killed_while", ["logging", "writing"])
 def test_a_killed_write_leaves_the_previous_file_intact(killed_while, tmp_path):
     """SIGKILL while the recording is logged, and half-way through writing the file: the target
@@ -234,6 +235,7 @@ def test_a_failed_flight_says_no_recording_was_written(tmp_path, monkeypatch, ca
 # --- viewers: not there, mute, without a display --------------------------------------------------
 
 
+@pytest.mark.slow  # a separate process
 @pytest.mark.parametrize("url", [None, "rerun+http://127.0.0.1:1/proxy"])
 def test_connect_without_a_viewer_returns_at_once_and_keeps_the_flight(url, tmp_path):
     """`fly --connect [URL]` with nothing listening: exit 0 in seconds, the summary first, then one
@@ -289,6 +291,7 @@ def test_a_running_viewer_gets_the_saved_recording(saved, tmp_path):
     assert sum(1 for _ in RrdReader(received).stream()) >= 2 * _chunks(saved)  # sent twice
 
 
+@pytest.mark.slow  # a separate process
 def test_spawn_without_a_display_or_activated_venv_keeps_the_flight(tmp_path):
     """`fly --spawn` as the README runs it (PATH without the venv's bin) on a machine without a
     display: exit 0, a message saying there is no display, the flight saved, and an 'open with'
