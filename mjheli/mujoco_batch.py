@@ -50,11 +50,6 @@ def _command_all(designs, design_of, vectors, q, active, x_hat, x_i, k, commande
         note_saturation(commanded[i], applied[i], saturated[i])
 
 
-@kernel
-def _full_state(state, qpos, qvel, act):
-    to_mujoco(state, qpos, qvel, act)
-
-
 def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timestep) -> tuple[np.ndarray, list[str]]:
     """The outcome table of `mjheli.closed_loop.fly_batch_kernel`, flown on the MuJoCo plant, and
     the warnings MuJoCo gave while it ran (about flights that then failed). Where the native
@@ -79,7 +74,7 @@ def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timest
     vectors = np.empty((count, size))
     for i, start in enumerate(starts):
         mujoco.mj_resetData(flight_models[i], scratch)
-        _full_state(start, scratch.qpos, scratch.qvel, scratch.act)
+        to_mujoco(start, scratch.qpos, scratch.qvel, scratch.act)
         mujoco.mj_getState(flight_models[i], scratch, vectors[i], _FULL)
 
     unique = list({id(d): d for d in flight_designs}.values())
