@@ -33,6 +33,7 @@ disabled: a diverging run raises `DivergenceError` and never restarts silently.
 from __future__ import annotations
 
 import collections
+import contextlib
 import math
 import threading
 import warnings
@@ -140,52 +141,35 @@ class MujocoPlant:
         warns (bad qpos/qvel/qacc/ctrl); the plant keeps that state for inspection until `reset`.
         A rotor solve that fails at such a state is reported the same way.
         """
-        inputs = checked_inputs(inputs, self.params.input_limits)
-        count = checked_step_count(n)
+        self._call(checked_inputs(inputs, self.params.input_limits), mujoco.mj_step, checked_step_count(n))
+        return self.state
+
+    def forward(self, inputs) -> None:
+        """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
+        self._call(checked_inputs(inputs), mujoco.mj_forward, 1)
+
+    def _call(self, inputs: np.ndarray, function, count: int) -> None:
+        """`function` (mj_step or mj_forward) `count` times under `inputs`: through the native
+        callback where it can run (one call of n steps, checked after it), else through the Python
+        callback (a call and a check each); a rotor that fails to converge is a divergence."""
         m, d = self.model, self.data
         if self.native and _native_installed():
             self._pilot[:] = inputs
             d.userdata[:] = self._tag
             self._block[native_callback.STATUS] = OK
-            _local.messages.clear()
-            _local.collecting = True
-            try:
-                mujoco.mj_step(m, d, count)
-            finally:
-                _local.collecting = False
+            with _local.capturing():
+                function(m, d) if count == 1 else function(m, d, count)  # mj_forward takes no count
             self._check_native()
-        else:
-            with _lock, _Installed(self):
-                self._pilot[:] = inputs
-                for _ in range(count):
-                    self._run(mujoco.mj_step, m, d)
-        return self.state
-
-    def forward(self, inputs) -> None:
-        """mj_forward at the current state under `inputs`, rotor applied: fills qacc, act_dot, xfrc_applied."""
-        inputs = checked_inputs(inputs)
-        if self.native and _native_installed():
+            return
+        with _lock, _Installed(self):
             self._pilot[:] = inputs
-            self.data.userdata[:] = self._tag
-            self._block[native_callback.STATUS] = OK
-            mujoco.mj_forward(self.model, self.data)
-            self._check_native()
-        else:
-            with _lock, _Installed(self):
-                self._pilot[:] = inputs
-                self._run(mujoco.mj_forward, self.model, self.data)
-
-    def _run(self, function, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        """One MuJoCo call, then the divergence check; a rotor that fails to converge is a divergence."""
-        _local.messages.clear()
-        _local.collecting = True
-        try:
-            function(m, d)
-        except RotorConvergenceError as error:  # the rotor met an absurd stage state
-            self._check(cause="the rotor model met an impossible state within the step", rotor_error=str(error))
-        finally:
-            _local.collecting = False
-        self._check()
+            for _ in range(count):
+                try:
+                    with _local.capturing():
+                        function(m, d)
+                except RotorConvergenceError as error:  # the rotor met an absurd stage state
+                    self._check(cause="the rotor model met an impossible state within the step", rotor_error=str(error))
+                self._check()
 
     def _warned(self) -> list[str]:
         """MuJoCo's warnings of this data so far, as one cause, or none."""
@@ -279,6 +263,16 @@ class _Capture(threading.local):
     def __init__(self):
         self.collecting = False
         self.messages: collections.deque[str] = collections.deque(maxlen=8)
+
+    @contextlib.contextmanager
+    def capturing(self):
+        """MuJoCo's warnings during the block are kept (cleared at its start) for the plant's check."""
+        self.messages.clear()
+        self.collecting = True
+        try:
+            yield
+        finally:
+            self.collecting = False
 
 
 # MuJoCo's warnings: kept for the step's DivergenceError while a plant steps (MuJoCo calls the
