@@ -93,7 +93,7 @@ def mujoco_batch(starts, parameter_sets, flight_designs, n_rows, n_steps, timest
     control[:, 0, flight_models[0].nu :] = tags
     messages: list[str] = []
     plant.batch_warnings.append(messages)
-    with mujoco.rollout.Rollout(nthread=threads) as runner:
+    with plant._slot.shared(), mujoco.rollout.Rollout(nthread=threads) as runner:
         for k in range(n_rows):
             _command_all(designs, design_of, vectors[active], q, active, x_hat, x_i, k, commanded, applied, states,
                          largest, entered, saturated)

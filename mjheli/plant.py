@@ -23,7 +23,8 @@ is not available (NUMBA_DISABLE_JIT, a failed start-up check) or a user has inst
 callback of their own, the Python callback is installed for the duration of each step; it
 dispatches by MjData and chains to the user's callback for other data. MuJoCo's compiler also
 runs the control callback, on scratch data that no Python callback can receive, so
-`load_model` compiles with a Python callback removed, under the lock that its steps hold.
+`load_model` compiles with a Python callback removed; a lock keeps whatever swaps the global
+callback (those compiles, Python-callback steps) apart from each other and from native steps.
 
 MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step they
 become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import ctypes
 import math
 import threading
 import warnings
@@ -73,7 +75,7 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.nuserdata = native_callback.USERDATA_SIZE
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    with _lock:
+    with _slot.exclusive():
         installed = mujoco.get_mjcb_control()
         python_callback = installed is not None and installed is not _native_pointer()
         if python_callback:
@@ -157,11 +159,11 @@ class MujocoPlant:
             self._pilot[:] = inputs
             d.userdata[:] = self._tag
             self._block[native_callback.STATUS] = OK
-            with _local.capturing():
+            with _slot.shared(), _local.capturing():
                 function(m, d) if count == 1 else function(m, d, count)  # mj_forward takes no count
             self._check_native()
             return
-        with _lock, _Installed(self):
+        with _slot.exclusive(), _Installed(self):
             self._pilot[:] = inputs
             for _ in range(count):
                 try:
@@ -218,9 +220,52 @@ class MujocoPlant:
         raise divergence(self.name, self.data.time, self.state, cause="; ".join(causes), detail=detail)
 
 
-# The control callback is process-global: plants register their MjData while they step, under
-# `_lock`, which `load_model` also holds while it compiles with no callback installed.
-_lock = threading.RLock()
+class _SlotLock:
+    """Who may use the process-global control-callback slot: steps through the native callback
+    share it (the native callback stays put); whatever swaps the slot (a step through the Python
+    callback, a compile, the native callback's start-up check) holds it alone, re-entrantly."""
+
+    def __init__(self):
+        self._condition = threading.Condition()
+        self._sharers = 0
+        self._owner: int | None = None
+        self._depth = 0
+
+    @contextlib.contextmanager
+    def shared(self):
+        with self._condition:
+            while self._owner not in (None, threading.get_ident()):
+                self._condition.wait()
+            self._sharers += 1
+        try:
+            yield
+        finally:
+            with self._condition:
+                self._sharers -= 1
+                self._condition.notify_all()
+
+    @contextlib.contextmanager
+    def exclusive(self):
+        me = threading.get_ident()
+        with self._condition:
+            if self._owner != me:
+                while self._owner is not None or self._sharers:
+                    self._condition.wait()
+                self._owner = me
+            self._depth += 1
+        try:
+            yield
+        finally:
+            with self._condition:
+                self._depth -= 1
+                if not self._depth:
+                    self._owner = None
+                    self._condition.notify_all()
+
+
+# The control callback is process-global: plants register their MjData while they step through
+# the Python callback, holding `_slot` alone, as `load_model` does while it compiles.
+_slot = _SlotLock()
 _active: dict[int, MujocoPlant] = {}
 _previous = None  # the callback installed before ours, for other MjData
 
@@ -230,7 +275,8 @@ def _dispatch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
     if plant is not None:
         plant._apply_rotor()
     elif _previous is not None:
-        _previous(m, d)
+        # a C callback (the native one, serving plants in other threads) takes the raw pointers
+        _previous(m._address, d._address) if isinstance(_previous, ctypes._CFuncPtr) else _previous(m, d)
 
 
 class _Installed:
@@ -317,7 +363,9 @@ def _native_installed() -> bool:
     pointer = _native_pointer()
     if pointer is None:
         return False
-    with _lock:
+    if _checked and mujoco.get_mjcb_control() is pointer:
+        return True  # the usual case, without waiting for the lock
+    with _slot.exclusive():
         if not _checked:
             try:
                 _self_test(pointer)

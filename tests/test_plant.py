@@ -264,3 +264,58 @@ def test_several_plants_in_one_process_and_a_foreign_callback():
     np.testing.assert_array_equal(a.state, expected_a)
     np.testing.assert_array_equal(b.state, expected_b)
     assert calls and all(calls)  # the foreign callback saw only its own data
+
+
+def test_a_failed_start_up_check_falls_back_to_the_python_callback_with_one_warning(monkeypatch):
+    """If the native callback's start-up check fails (here: the offsets check), plants say so
+    once and fly on the Python callback, with the same results."""
+    from mjheli import native
+
+    monkeypatch.setattr(native, "_state", {})  # a fresh process: nothing compiled, nothing checked
+    monkeypatch.setattr(mjheli.plant, "_checked", [])
+
+    def wrong_layout(model, data):
+        raise AssertionError("mjData.qvel is not at byte 0")
+
+    monkeypatch.setattr(native, "verify", wrong_layout)
+    state, inputs = near_hover(np.random.default_rng(4))
+    expected = MujocoPlant(native=False)
+    expected.reset(state)
+    expected = expected.step(inputs, 50)
+    plant = MujocoPlant()
+    plant.reset(state)
+    with pytest.warns(RuntimeWarning, match=r"native MuJoCo callback is off \(mjData.qvel is not at byte 0\)"):
+        plant.step(inputs, 25)
+    np.testing.assert_array_equal(plant.step(inputs, 25), expected)  # no second warning, same flight
+    assert native.failure() == "mjData.qvel is not at byte 0"
+
+
+def test_a_python_callback_plant_and_native_plants_in_other_threads_step_together():
+    """While a plant on the Python callback holds the global slot, native plants stepping in
+    other threads are served through it (it chains to the native callback with raw pointers)."""
+    import threading
+
+    state, inputs = near_hover(np.random.default_rng(5))
+    alone = MujocoPlant()
+    alone.reset(state)
+    expected = alone.step(inputs, 400)
+    results, errors = [], []
+
+    def native_worker():
+        try:
+            plant = MujocoPlant()
+            plant.reset(state)
+            results.append(plant.step(inputs, 400))
+        except Exception as error:  # reported below
+            errors.append(repr(error))
+
+    python_plant = MujocoPlant(native=False)
+    python_plant.reset(state)
+    worker = threading.Thread(target=native_worker)
+    worker.start()
+    for _ in range(40):
+        python_plant.step(inputs, 10)
+    worker.join(timeout=60)
+    assert not errors
+    np.testing.assert_array_equal(results[0], expected)
+    np.testing.assert_array_equal(python_plant.state, expected)
