@@ -25,7 +25,8 @@ from .errors import InputError
 from .flight import checked_duration, fly
 from .mujoco_batch import mujoco_batch
 from .params import R50, Params
-from .reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
+from .plants import make_plant
+from .reference import MAX_EULER_TURN_PER_STEP
 from .state import checked_state
 from .trajectory import Trajectory
 
@@ -110,9 +111,9 @@ def fly_batch(
     status, failed_row, hover = table[:, 0].astype(int), table[:, 1], table[:, 2]
     outcome = tuple("hover" if s == OK and h >= 0.0 else OUTCOMES[s] for s, h in zip(status, hover))
     trajectories = {}
-    for index in record:
-        model = ReferenceModel(parameter_sets[index], timestep)
-        trajectories[index] = fly(model, HoverController(flight_designs[index]), starts[index], duration)
+    for index in record:  # flown again on the batch's own plant
+        flown = make_plant(plant, parameter_sets[index], timestep)
+        trajectories[index] = fly(flown, HoverController(flight_designs[index]), starts[index], duration)
     return BatchResult(
         outcome=outcome,
         time_to_hover=np.where(hover >= 0.0, hover, np.nan),

@@ -19,10 +19,13 @@ from .compiled import OK, inline_kernel, kernel, parallel_kernel
 from .controller import update_into
 from .design import DesignArrays
 from .reference import rk4_steps
+from .state import STATE_NAMES
+from .trajectory import MEASUREMENT_NAMES
 
-# The measured outputs u, v, w, p, q, r, psi as indices into the 16-entry state.
-MEASURED = np.array([3, 4, 5, 9, 10, 11, 8], dtype=np.int64)
-HOVER_ANGLE, HOVER_SPEED = 0.1, 0.5  # rad, m/s: Table 11.5's hover box (mjheli.flight)
+# The measured outputs (MEASUREMENT_NAMES: u, v, w, p, q, r, psi) as indices into the 16-entry state.
+MEASURED = np.array([STATE_NAMES.index(name) for name in MEASUREMENT_NAMES], dtype=np.int64)
+HOVER_ANGLE = 0.1  # rad, every |Euler angle| below this ... (Table 11.5)
+HOVER_SPEED = 0.5  # m/s, ... and every |body velocity| below this: "in hover"
 
 
 @kernel

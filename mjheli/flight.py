@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .closed_loop import fly_reference
+from .closed_loop import HOVER_ANGLE, HOVER_SPEED, MEASURED, fly_reference
 from .controller import SAMPLE_TIME, HoverController
 from .errors import InputError, MjheliError, ReplayDivergedError
 from .params import R50, Params
@@ -18,7 +18,7 @@ from .plants import Plant, make_plant
 from .reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
 from .scenarios import SCENARIOS
 from .state import EULER, INPUT_NAMES, RATES, STATE_NAMES, VELOCITY
-from .trajectory import MEASUREMENT_NAMES, Trajectory
+from .trajectory import Trajectory
 from .trim import trim
 
 __all__ = [
@@ -26,10 +26,6 @@ __all__ = [
     "saturation_share", "state_difference", "time_to_hover",
 ]
 
-HOVER_ANGLE = 0.1  # rad, every |Euler angle| below this ... (Table 11.5)
-HOVER_SPEED = 0.5  # m/s, ... and every |body velocity| below this: "in hover"
-
-_MEASURED = [STATE_NAMES.index(name) for name in MEASUREMENT_NAMES]
 
 
 def initial_state(offsets: dict[str, float], params: Params = R50) -> np.ndarray:
@@ -77,7 +73,7 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
     states, commanded, applied, estimates = [], [], [], []
     for row in range(n_rows):
         state = plant.state
-        command = controller.update(state[_MEASURED])
+        command = controller.update(state[MEASURED])
         held = controller.saturate(command)
         states.append(state), commanded.append(command), applied.append(held), estimates.append(controller.estimate)
         if row < n_rows - 1:
@@ -86,7 +82,7 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
     return Trajectory(
         time=np.arange(n_rows) * SAMPLE_TIME, state=states, commanded=np.array(commanded),
         applied=np.array(applied), estimate=np.array(estimates), estimate_names=controller.estimate_names,
-        measurement=states[:, _MEASURED], plant=plant.name, design=controller.design, scenario=scenario,
+        measurement=states[:, MEASURED], plant=plant.name, design=controller.design, scenario=scenario,
     )
 
 
@@ -102,7 +98,7 @@ def _fly_compiled(plant: ReferenceModel, controller: HoverController, n_rows: in
     plant.adopt(state, min(row, n_rows - 1) * n_steps + done, status, failed)
     return Trajectory(
         time=np.arange(n_rows) * SAMPLE_TIME, state=states, commanded=commanded, applied=applied, estimate=estimates,
-        estimate_names=controller.estimate_names, measurement=states[:, _MEASURED], plant=plant.name,
+        estimate_names=controller.estimate_names, measurement=states[:, MEASURED], plant=plant.name,
         design=controller.design, scenario=scenario,
     )
 

@@ -149,9 +149,12 @@ def test_the_mujoco_batch_flies_the_mujoco_plant(derived, ten_cases):
 def test_the_mujoco_batch_reports_a_failing_flight(ten_cases):
     starts = ten_cases[[9, 9]].copy()
     starts[1, 5] = 1e4
-    batch = fly_batch(starts, 2.0, plant="mujoco")
+    batch = fly_batch(starts, 2.0, plant="mujoco", record=[0])
     assert batch.outcome[0] == "hover" and batch.outcome[1] in ("rotor", "diverged")
     assert np.isfinite(batch.time_to_hover[0]) and batch.failed_at[1] == 0.0
+    recorded = batch.trajectories[0]  # flown again on the batch's plant
+    assert recorded.plant == "mujoco" and time_to_hover(recorded) == batch.time_to_hover[0]
+    np.testing.assert_allclose(recorded.state[-1], batch.final[0], rtol=0, atol=1e-9)
 
 
 @pytest.mark.agreement
