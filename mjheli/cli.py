@@ -1,75 +1,67 @@
-"""The `mjheli` command: `mjheli fly` (the main job) and `mjheli scenarios` (Table 11.5)."""
+"""The `mjheli` command: `mjheli fly` (the main job), `mjheli scenarios` (Table 11.5) and
+`mjheli campaign` (thousands of flights over an envelope)."""
 
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import json
-import math
-import operator
 import os
 import sys
+import time
 from pathlib import Path
 
 from . import viewer
 from .compiled import KERNEL_CACHE, cache_is_cold
 from .controller import HoverController
 from .design import DESIGNS
-from .errors import InputError, MjheliError, RecordingError, ReplayDivergedError, ViewerError
+from .envelope import SAMPLERS, Envelope, load_envelope, parse_number
+from .errors import InputError, MjheliError, RecordingError, ViewerError
 from .files import check_target
-from .flight import checked_duration, fly, initial_state, largest_velocity_difference, replay, saturation_share, time_to_hover
+from .flight import (
+    checked_duration,
+    fly,
+    initial_state,
+    largest_velocity_difference,
+    replays_on_other_plants,
+    saturation_share,
+    time_to_hover,
+)
 from .plants import PLANTS, make_plant
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
 from .state import STATE_NAMES
-from .trajectory import Trajectory
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
+DEFAULT_CAMPAIGN = "mjheli-campaign.parquet"
+DASK_TIMEOUT_S = 10.0  # how long --scheduler waits for the scheduler to answer
 FLIGHT_PLANT = "mujoco"  # `mjheli fly` flies here and replays the inputs on the other plants
 
 
 class ProgressBar:
-    """A one-line progress bar on stderr; silent when stderr is not a terminal."""
+    """`run_scenarios` progress as a tqdm bar on stderr, quiet when stderr is not a terminal."""
 
-    def __init__(self, stream=sys.stderr, width: int = 30):
-        self.stream = stream
-        self.width = width
-        self.live = stream.isatty()
+    def __init__(self):
+        self.bar = None
 
     def __call__(self, done: int, total: int, label: str) -> None:
-        if not self.live:
-            return
-        filled = self.width * done // max(total, 1)
-        self.stream.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} {label:<40}")
+        from tqdm import tqdm
+
+        if self.bar is None:
+            self.bar = tqdm(total=total, unit="flight", desc="scenarios", disable=None)
+        self.bar.set_postfix_str(label, refresh=False)
+        self.bar.update(done - self.bar.n)
         if done == total:
-            self.stream.write("\n")
-        self.stream.flush()
+            self.bar.close()
 
 
 def _number(text: str) -> float:
-    """A finite number written as arithmetic on literals and pi, e.g. "pi/4" or "-0.2"."""
-    operators = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
-
-    def value(node: ast.AST) -> float:
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
-            return float(node.value)
-        if isinstance(node, ast.Name) and node.id == "pi":
-            return math.pi
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-            return -value(node.operand) if isinstance(node.op, ast.USub) else value(node.operand)
-        if isinstance(node, ast.BinOp) and type(node.op) in operators:
-            return operators[type(node.op)](value(node.left), value(node.right))
-        raise ValueError("only numbers, pi and + - * / are allowed")
-
+    """`parse_number` for argparse."""
     try:
-        number = value(ast.parse(text, mode="eval").body)
-    except (SyntaxError, ValueError, ZeroDivisionError) as error:
-        raise argparse.ArgumentTypeError(f"cannot read {text!r} as a number: {error}") from None
-    if not math.isfinite(number):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return number
+        return parse_number(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _offset(text: str) -> tuple[str, float]:
@@ -141,6 +133,42 @@ def _cases(text: str) -> list[int]:
     return cases
 
 
+def _whole(lowest: int):
+    def whole(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < lowest:
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+        return value
+    return whole
+
+
+def _share(text: str) -> float:
+    value = _number(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"a share is between 0 and 1, got {text!r}")
+    return value
+
+
+def _range(text: str) -> tuple[str, tuple[float, float]]:
+    """NAME=LOW:HIGH, e.g. psi=-pi:pi."""
+    name, sep, bounds = text.partition("=")
+    low, colon, high = bounds.partition(":")
+    if not (sep and colon and name):
+        raise argparse.ArgumentTypeError(f"expected NAME=LOW:HIGH, e.g. psi=-pi:pi, got {text!r}")
+    return name, (_number(low), _number(high))
+
+
+def _designs(text: str) -> tuple[str, ...]:
+    names = tuple(DESIGNS) if text == "all" else tuple(text.split(","))
+    unknown = [name for name in names if name not in DESIGNS]
+    if unknown or len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"expected 'all' or distinct designs of {', '.join(DESIGNS)}, got {text!r}")
+    return names
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjheli", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -193,22 +221,43 @@ def _parser() -> argparse.ArgumentParser:
     scenarios.add_argument("--json", action="store_true",
                            help="print one JSON array of objects instead of the table, one object per case, "
                            "plant and design")
+
+    campaign = commands.add_parser(
+        "campaign",
+        help="fly thousands of closed-loop flights from starts drawn over an envelope; write a Parquet file",
+        description="Draw FLIGHTS starts (and parameter spreads) from an envelope, fly each closed loop on the "
+        "compiled reference model with every chosen design, fly a share of them again on the MuJoCo plant, and "
+        "write one row per flight and design to a Parquet file; then print the recovery per design. Finished "
+        "chunks are kept in OUT.partial/, so an interrupted campaign resumes when the same command runs again. "
+        "Exit status 0 when the file is complete, 1 when it cannot be written or resumed, 2 for bad arguments, "
+        "130 when interrupted.",
+    )
+    campaign.set_defaults(run=_campaign, parser=campaign)
+    campaign.add_argument("--flights", type=_whole(1), default=1000, help="number of starts (default 1000)")
+    campaign.add_argument("--seed", type=_whole(0), default=1, help="seed of the sample (default 1)")
+    campaign.add_argument("--sampler", choices=SAMPLERS, default="sobol",
+                          help="scrambled Sobol sequence, Latin hypercube or plain random (default sobol)")
+    campaign.add_argument("--envelope", type=Path, default=None, metavar="FILE.toml",
+                          help="envelope file with [start] and [parameters] ranges (default: the README's envelope)")
+    campaign.add_argument("--range", type=_range, action="append", default=[], metavar="STATE=LOW:HIGH", dest="ranges",
+                          help="start offset range of one state, repeatable, e.g. --range psi=-pi:pi; LOW = HIGH fixes it")
+    campaign.add_argument("--spread", type=_range, action="append", default=[], metavar="FIELD=LOW:HIGH", dest="spreads",
+                          help="relative spread of a parameter-file field, repeatable, e.g. --spread m=-0.1:0.1")
+    campaign.add_argument("--design", type=_designs, default=("derived",), metavar="LIST",
+                          help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; default derived)")
+    campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
+    campaign.add_argument("--cross-check", type=_share, default=0.01, metavar="SHARE",
+                          help="share of the flights flown again on the MuJoCo plant (default 0.01)")
+    campaign.add_argument("--chunk-size", type=_whole(1), default=250, help="flights per task and per partial file (default 250)")
+    campaign.add_argument("--out", type=Path, default=Path(DEFAULT_CAMPAIGN), help=f"results file (default ./{DEFAULT_CAMPAIGN})")
+    campaign.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                          help="fly the chunks on a Dask cluster, e.g. tcp://HOST:8786 (needs the dask extra)")
+    campaign.add_argument("--worst", type=_whole(0), default=5, help="worst flights listed per design (default 5)")
+    campaign.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                          help="write region-of-attraction maps and time-to-hover histograms there (needs matplotlib)")
+    campaign.add_argument("--record-worst", type=Path, default=None, metavar="DIR",
+                          help="fly the listed worst flights again on both plants and save a rerun recording of each there")
     return parser
-
-
-def _replays(trajectory: Trajectory) -> tuple[dict, list[str]]:
-    """The flight's inputs replayed on the other plants: {plant: states}, each up to where it
-    stopped following the flight, and the summary's lines about those that stopped early."""
-    replays, notes = {}, []
-    for name in PLANTS:
-        if name != FLIGHT_PLANT:
-            try:
-                replays[name] = replay(make_plant(name), trajectory)
-            except ReplayDivergedError as error:  # an Euler singularity, or the open-loop replay drifted away
-                replays[name] = error.states
-                last = trajectory.time[len(error.states) - 1]
-                notes.append(f"{name} model recorded up to t = {last:g} s only: {error}")
-    return replays, notes
 
 
 def _fly(args: argparse.Namespace) -> int:
@@ -236,7 +285,7 @@ def _fly(args: argparse.Namespace) -> int:
         if target is not None:
             print(f"mjheli fly: no recording was written{_older(target)}", file=sys.stderr)
         return 1
-    replays, replay_notes = _replays(trajectory)
+    replays, replay_notes = replays_on_other_plants(trajectory)
 
     hover = time_to_hover(trajectory)
     lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant"]
@@ -283,6 +332,67 @@ def _scenarios(args: argparse.Namespace) -> int:
         duration=args.duration, progress=ProgressBar(),
     )
     _print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
+    return 0
+
+
+def _campaign_envelope(args: argparse.Namespace) -> Envelope:
+    base = load_envelope(args.envelope) if args.envelope is not None else Envelope()
+    return Envelope(start={**base.start, **dict(args.ranges)}, parameters={**base.parameters, **dict(args.spreads)})
+
+
+def _dask_client(address: str):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs dask.distributed: pip install 'mjheli[dask]'") from None
+    try:
+        return Client(address, timeout=DASK_TIMEOUT_S)
+    except (OSError, TimeoutError) as error:
+        raise InputError(f"cannot reach the Dask scheduler at {address} within {DASK_TIMEOUT_S:g} s: {error}") from None
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import Campaign, partial_directory, run_campaign
+    from .campaign_report import format_summary, format_worst, record_worst, summarise, worst_flights
+
+    try:
+        campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
+                            designs=args.design, duration=args.duration, cross_check=args.cross_check,
+                            chunk_size=args.chunk_size)
+    except InputError as error:
+        args.parser.error(str(error))
+    try:
+        client = _dask_client(args.scheduler) if args.scheduler else None
+    except InputError as error:
+        print(f"mjheli campaign: {error}; nothing was flown", file=sys.stderr)
+        return 1
+    started = time.perf_counter()
+    try:
+        table = run_campaign(campaign, args.out, client=client)
+    except KeyboardInterrupt:
+        print(f"mjheli campaign: interrupted; the finished chunks are kept in {partial_directory(args.out)}; "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
+    except MjheliError as error:
+        print(f"mjheli campaign: {error}", file=sys.stderr)
+        return 1
+    finally:
+        if client is not None:
+            client.close()
+    lines = [f"mjheli campaign: {campaign.flights} flights x {len(campaign.designs)} design(s), {campaign.duration:g} s each, "
+             f"{campaign.sampler} seed {campaign.seed}; {time.perf_counter() - started:.1f} s; results in {args.out}",
+             "", format_summary(summarise(table))]
+    for design in campaign.designs:
+        worst = worst_flights(table, args.worst, design)
+        if args.worst:
+            lines += ["", f"worst flights, {design} design:", format_worst(worst)]
+        if args.record_worst is not None:
+            lines += record_worst(worst, campaign, args.record_worst)
+    if args.figures is not None:
+        from .campaign_figures import write_figures
+
+        lines += ["", "figures:"] + [f"  {path}" for path in write_figures(table, args.figures)]
+    _print("\n".join(lines))
     return 0
 
 

@@ -67,5 +67,10 @@ class RecordingError(MjheliError, OSError):
     """A recording that cannot be written where asked; the message names the path and the reason."""
 
 
+class ResultsError(MjheliError, OSError):
+    """A campaign's results file, or its partial results, that cannot be written, read or resumed;
+    the message names the path and what to do."""
+
+
 class ViewerError(MjheliError, OSError):
     """No viewer could be reached, found or started; the message says which and why."""

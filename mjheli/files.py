@@ -16,8 +16,8 @@ from pathlib import Path
 from .errors import RecordingError
 
 
-def check_target(path: str | Path) -> Path:
-    """The file `path` names, once it is clear that a recording can be written there: not empty,
+def check_target(path: str | Path, what: str = "the recording") -> Path:
+    """The file `path` names, once it is clear that `what` can be written there: not empty,
     not a directory or a device, in an existing directory where files can be created. Raises
     RecordingError naming the path and the reason; run it before a flight so none is lost."""
     text = str(path)
@@ -48,7 +48,7 @@ def check_target(path: str | Path) -> Path:
                 os.close(fd)
                 os.unlink(probe)
     if reason is not None:
-        raise RecordingError(f"cannot write the recording to {text!r}: {reason}")
+        raise RecordingError(f"cannot write {what} to {text!r}: {reason}")
     return target
 
 

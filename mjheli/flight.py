@@ -14,7 +14,7 @@ from .closed_loop import HOVER_ANGLE, HOVER_SPEED, MEASURED, fly_reference
 from .controller import SAMPLE_TIME, HoverController
 from .errors import InputError, MjheliError, ReplayDivergedError
 from .params import R50, Params
-from .plants import Plant, make_plant
+from .plants import PLANTS, Plant, make_plant
 from .reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
 from .scenarios import SCENARIOS
 from .state import EULER, INPUT_NAMES, RATES, STATE_NAMES, VELOCITY
@@ -145,6 +145,22 @@ def replay(plant: Plant, trajectory: Trajectory, max_deviation: float = 1.0) -> 
             )
         states.append(state)
     return np.array(states)
+
+
+def replays_on_other_plants(trajectory: Trajectory, params: Params = R50) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The flight's inputs replayed on every other registered plant: {plant: states}, each up to
+    where it stopped following the flight, and a line for each that stopped early (an Euler
+    singularity, or an open-loop replay that drifted away)."""
+    replays, notes = {}, []
+    for name in PLANTS:
+        if name != trajectory.plant:
+            try:
+                replays[name] = replay(make_plant(name, params), trajectory)
+            except ReplayDivergedError as error:
+                replays[name] = error.states
+                last = trajectory.time[len(error.states) - 1]
+                notes.append(f"{name} model recorded up to t = {last:g} s only: {error}")
+    return replays, notes
 
 
 def largest_velocity_difference(states: np.ndarray, other: np.ndarray) -> float:

@@ -16,7 +16,10 @@ throttled one) still gives a fair ratio. The targets are those of the compiled-p
 
 It also times what `mjheli fly` does around the flight: the reference replay of its inputs and
 the rerun logging (target: at most 20 % of the flight), and how long `mjheli fly` takes to start
-flying in a fresh process (target: 2 s with the compiled kernels in their cache).
+flying in a fresh process (target: 2 s with the compiled kernels in their cache), and the wall
+time of a campaign of --campaign flights of 30 s on the default envelope (`mjheli campaign`'s
+defaults: Sobol starts, 1 % cross-checked on the MuJoCo plant), extrapolated to 10,000 flights
+(target: 5 minutes on this machine; a campaign is linear in its flights).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import numpy as np
 
 from mjheli import MujocoPlant, ReferenceModel, trim
 from mjheli.batch import fly_batch
+from mjheli.campaign import Campaign, run_campaign
 from mjheli.cli import DEFAULT_CASE
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
@@ -50,6 +54,8 @@ TARGETS = {  # ratio to a bare mj_step, per physics step (per flight-step for th
 }
 LOGGING_TARGET = 0.20  # logging may add at most 20 % to a run's time
 STARTUP_TARGET_S = 2.0
+CAMPAIGN_FLIGHTS = 10_000  # the campaign issue's 10,000 flights of 30 s ...
+CAMPAIGN_TARGET_S = 300.0  # ... in at most 5 minutes of wall time
 
 
 def _best_s(action) -> float:
@@ -130,8 +136,19 @@ def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
     }
 
 
+def run_campaign_wall(flights: int) -> dict[str, float]:
+    """Wall seconds of a default campaign of `flights` flights (kernels compiled first), and its
+    extrapolation to CAMPAIGN_FLIGHTS."""
+    with tempfile.TemporaryDirectory() as folder:
+        run_campaign(Campaign(flights=2, duration=0.04), Path(folder) / "warm.parquet", progress=False)
+        start = time.perf_counter()
+        run_campaign(Campaign(flights=flights), Path(folder) / "bench.parquet", progress=False)
+        wall = time.perf_counter() - start
+    return {"campaign_flights": flights, "campaign_wall_s": wall, "campaign_extrapolated_s": wall * CAMPAIGN_FLIGHTS / flights}
+
+
 def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_seconds: float = 5.0,
-        case: int = CASE, startup: bool = True) -> dict[str, float]:
+        case: int = CASE, startup: bool = True, campaign: int = 1000) -> dict[str, float]:
     """The timings [us per physics step, per flight-step for batches], their ratios to the bare
     step, and the logging and start-up figures."""
     if steps < 3 or batch < 1 or not (math.isfinite(flight) and flight > 0.0 and batch_seconds > 0.0):
@@ -171,6 +188,8 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     result.update(run_logging(flight, case))
     if startup:
         result["startup_s"] = _startup_s()
+    if campaign:
+        result.update(run_campaign_wall(campaign))
     return result
 
 
@@ -181,14 +200,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--batch", type=int, default=1000, help="flights per batch (default 1000)")
     parser.add_argument("--batch-seconds", type=float, default=5.0, help="length of each batch flight [s] (default 5)")
     parser.add_argument("--no-startup", action="store_true", help="leave out the start-up time of a fresh `mjheli fly`")
+    parser.add_argument("--campaign", type=int, default=1000,
+                        help="flights of the timed campaign, extrapolated to 10,000 (default 1000; 0 leaves it out)")
     parser.add_argument("--case", type=int, choices=sorted(SCENARIOS), default=CASE,
                         help=f"Table 11.5 case of the closed-loop flights (default {CASE})")
     args = parser.parse_args(argv)
-    if args.steps < 3 or args.batch < 1:
-        parser.error("--steps must be at least 3 and --batch at least 1")
+    if args.steps < 3 or args.batch < 1 or args.campaign < 0:
+        parser.error("--steps must be at least 3, --batch at least 1 and --campaign not negative")
     if not (math.isfinite(args.flight) and args.flight > 0.0 and math.isfinite(args.batch_seconds) and args.batch_seconds > 0.0):
         parser.error("--flight and --batch-seconds must be positive and finite")
-    r = run(args.steps, args.flight, args.batch, args.batch_seconds, args.case, startup=not args.no_startup)
+    r = run(args.steps, args.flight, args.batch, args.batch_seconds, args.case, startup=not args.no_startup,
+          campaign=args.campaign)
     print(f"{'bare RK4 mj_step (baseline, best)':<48}{r['bare_mj_step_us']:8.2f} us")
     labels = {
         "plant_python_callback": "MuJoCo plant step, Python callback",
@@ -212,6 +234,11 @@ def main(argv: list[str] | None = None) -> None:
         startup = r["startup_s"]
         print(f"{'mjheli fly, start to first flight (cached)':<48}{startup:8.2f} s  "
               f"(target <= {STARTUP_TARGET_S:g}: {'met' if startup <= STARTUP_TARGET_S else 'MISSED'})")
+    if "campaign_wall_s" in r:
+        extrapolated = r["campaign_extrapolated_s"]
+        print(f"{'campaign of ' + str(r['campaign_flights']) + ' flights of 30 s':<48}{r['campaign_wall_s']:8.1f} s wall")
+        print(f"{'  extrapolated to 10,000 flights':<48}{extrapolated:8.1f} s wall  "
+              f"(target <= {CAMPAIGN_TARGET_S:g}: {'met' if extrapolated <= CAMPAIGN_TARGET_S else 'MISSED'})")
 
 
 if __name__ == "__main__":

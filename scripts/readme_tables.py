@@ -65,6 +65,10 @@ def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
     lines.append(f"| reference model, real-time factor of the closed loop | {factor:.0f} x | | |")
     if "startup_s" in result:
         lines.append(f"| `mjheli fly --headless` in a fresh process, kernels cached | {result['startup_s']:.2f} s | | <= 2 s |")
+    if "campaign_wall_s" in result:
+        extrapolated, target = result["campaign_extrapolated_s"], targets["campaign"]
+        lines.append(f"| `mjheli campaign` defaults, {result['campaign_flights']:g} flights of 30 s | {result['campaign_wall_s']:.1f} s "
+                     f"| {extrapolated:.0f} s for 10,000 flights | <= {target:g} s: {'met' if extrapolated <= target else 'missed'} |")
     share = result["logging_share_of_flight"]
     lines.append(f"| rerun logging of a 20 s MuJoCo flight (written, synced, read back) | {result['save_recording_wall_s']:.3f} s "
                  f"| {share:.0%} of the flight | |")
@@ -98,7 +102,7 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         spec = importlib.util.spec_from_file_location("bench", Path(__file__).with_name("bench.py"))
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-        table += "\n\n" + bench_table(module.run(), module.TARGETS)
+        table += "\n\n" + bench_table(module.run(), {**module.TARGETS, "campaign": module.CAMPAIGN_TARGET_S})
         _rewrite(readme, table.split("\n\n", 1)[1], BENCH_START, BENCH_END)
     return table
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjheli import cli, viewer
+from mjheli import cli, flight, viewer
 from mjheli.controller import HoverController
 from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.frames import flip_yz
@@ -216,7 +216,7 @@ def test_a_replay_that_drifts_is_kept_up_to_where_it_stopped(tmp_path, monkeypat
         state[25:, U] += 2.0
         return replay(plant, dataclasses.replace(trajectory, state=state))
 
-    monkeypatch.setattr(cli, "replay", nudged_replay)
+    monkeypatch.setattr(flight, "replay", nudged_replay)
     path = tmp_path / "f.rrd"
     assert cli.main(["fly", "--duration", str(FLY_SECONDS), "--save", str(path)]) == 0
     out = capsys.readouterr().out

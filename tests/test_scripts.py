@@ -24,8 +24,10 @@ def _load(name: str):
 def test_bench_run_returns_positive_finite_timings():
     """bench.run with tiny sizes gives every timing, its ratio to the bare step and the logging share."""
     bench = _load("bench")
-    result = bench.run(steps=50, flight=0.5, batch=2, batch_seconds=0.04, startup=False)
-    expected = {"bare_mj_step_us", "reference_closed_loop_real_time_factor", "closed_loop_flight_wall_s",
+    result = bench.run(steps=50, flight=0.5, batch=2, batch_seconds=0.04, startup=False, campaign=4)
+    assert result["campaign_flights"] == 4
+    assert result["campaign_extrapolated_s"] == pytest.approx(result["campaign_wall_s"] * 10_000 / 4, rel=1e-12)
+    expected = {"bare_mj_step_us", "campaign_wall_s", "reference_closed_loop_real_time_factor", "closed_loop_flight_wall_s",
                 "reference_replay_wall_s", "save_recording_wall_s", "log_in_memory_wall_s", "logging_share_of_flight"}
     expected |= {f"{name}_{unit}" for name in bench.TARGETS for unit in ("us", "over_bare")}
     assert expected <= set(result)
@@ -39,12 +41,13 @@ def test_bench_run_returns_positive_finite_timings():
 def test_bench_main_prints_each_ratio_against_its_target(capsys):
     """bench.main prints each measurement with its ratio to the bare step and its target."""
     _load("bench").main(["--steps", "30", "--flight", "0.3", "--case", "10", "--batch", "2", "--batch-seconds", "0.04",
-                         "--no-startup"])
+                         "--no-startup", "--campaign", "2"])
     out = capsys.readouterr().out
     for label in ("bare RK4 mj_step", "Python callback", "native callback", "reference closed-loop flight",
-                  "batch of 2 flights", "MuJoCo batch of 2 flights", "reference replay", "rerun logging"):
+                  "batch of 2 flights", "MuJoCo batch of 2 flights", "reference replay", "rerun logging",
+                  "campaign of 2 flights of 30 s", "extrapolated to 10,000 flights"):
         assert label in out, label
-    assert out.count("(target <=") == 6 and "start to first flight" not in out
+    assert out.count("(target <=") == 7 and "start to first flight" not in out
 
 
 def test_bench_main_rejects_too_few_steps(capsys):

@@ -1,0 +1,140 @@
+"""A campaign's summary, worst flights, figures and the `mjheli campaign` command, on hand-made
+tables whose answers are known and on a small real campaign."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from mjheli import cli
+from mjheli.campaign import partial_directory
+from mjheli.campaign_figures import recovery_map, write_figures
+from mjheli.campaign_report import CONFIDENCE, format_summary, summarise, worst_flights
+
+
+def _table(outcomes, times, designs=None, mujoco=None, **columns):
+    n = len(outcomes)
+    return pa.table({
+        "flight": pa.array(range(n), pa.int64()), "design": designs or ["d"] * n, "outcome": outcomes,
+        "time_to_hover": pa.array(times, pa.float64()), "mujoco_outcome": pa.array(mujoco or [None] * n, pa.string()),
+        **columns,
+    })
+
+
+def test_summary_counts_shares_and_times():
+    outcomes = ["hover"] * 6 + ["never", "singular", "diverged", "hover"]
+    times = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, None, None, None, 10.0]
+    mujoco = [None, "hover", None, None, None, None, "hover", "never", None, None]
+    (summary,) = summarise(_table(outcomes, times, mujoco=mujoco))
+    assert summary.flights == 10 and summary.recovery == 0.7
+    assert summary.counts == {"hover": 7, "never": 1, "diverged": 1, "rotor": 0, "singular": 1}
+    assert summary.median_time_s == 4.0
+    assert summary.p95_time_s == pytest.approx(np.percentile([1, 2, 3, 4, 5, 6, 10], 95))
+    assert (summary.cross_checked, summary.cross_check_agree) == (3, 1)
+    # Clopper-Pearson: the interval's ends are where the binomial tails hold (1 - CONFIDENCE) / 2
+    from scipy.stats import binom
+
+    tail = (1 - CONFIDENCE) / 2
+    assert binom.sf(6, 10, summary.recovery_low) == pytest.approx(tail, rel=1e-6)
+    assert binom.cdf(7, 10, summary.recovery_high) == pytest.approx(tail, rel=1e-6)
+
+
+def test_all_recovered_has_the_closed_form_lower_bound():
+    (summary,) = summarise(_table(["hover"] * 200, [1.0] * 200))
+    assert summary.recovery_high == 1.0
+    assert summary.recovery_low == pytest.approx(((1 - CONFIDENCE) / 2) ** (1 / 200), rel=1e-9)
+
+
+def test_summaries_are_per_design_in_table_order_and_formatted():
+    table = _table(["hover", "never", "hover", "hover"], [2.0, None, 1.0, 3.0], designs=["b", "a", "b", "a"])
+    summaries = summarise(table)
+    assert [s.design for s in summaries] == ["b", "a"]
+    assert [s.recovery for s in summaries] == [1.0, 0.5]
+    text = format_summary(summaries)
+    assert text.splitlines()[0].split()[:3] == ["design", "flights", "recovered"]
+    assert "100.00%" in text and "50.00%" in text and math.isnan(summarise(_table(["never"], [None]))[0].median_time_s)
+
+
+def test_worst_flights_are_failures_by_severity_then_the_slowest():
+    outcomes = ["hover", "never", "hover", "diverged", "singular", "hover", "never"]
+    times = [5.0, None, 9.0, None, None, 9.0, None]
+    worst = worst_flights(_table(outcomes, times), count=6)
+    assert worst["flight"].to_pylist() == [3, 4, 1, 6, 2, 5]
+
+
+def test_recovery_map_bins_the_shares():
+    # four quadrants of (psi, theta): 4/4, 0/4, 2/4, 1/2 reach hover
+    psi = [-1, -1, -1, -1, 1, 1, 1, 1, -1, -1, -1, -1, 1, 1]
+    theta = [-1, -1, -1, -1, -1, -1, -1, -1, 1, 1, 1, 1, 1, 1]
+    outcomes = ["hover"] * 4 + ["never"] * 4 + ["hover", "hover", "never", "never", "hover", "singular"]
+    table = _table(outcomes, [1.0] * 14, start_psi=pa.array(psi, pa.float64()), start_theta=pa.array(theta, pa.float64()))
+    share, flights, _, _ = recovery_map(table, "psi", "theta", bins=2)
+    np.testing.assert_array_equal(flights, [[4, 4], [4, 2]])
+    np.testing.assert_array_equal(share, [[1.0, 0.5], [0.0, 0.5]])
+
+
+@pytest.fixture(scope="module")
+def ran(tmp_path_factory):
+    """`mjheli campaign` on a small envelope, with figures and a recording of the worst flight."""
+    directory = tmp_path_factory.mktemp("cli")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = cli.main(["campaign", "--flights", "12", "--duration", "2", "--design", "all", "--chunk-size", "5",
+                         "--cross-check", "0.25", "--out", str(directory / "c.parquet"), "--worst", "1",
+                         "--figures", str(directory / "figures"), "--record-worst", str(directory / "worst")])
+    return code, out.getvalue(), directory
+
+
+def test_the_command_writes_the_file_and_prints_the_table(ran):
+    code, text, directory = ran
+    assert code == 0
+    table = pq.read_table(directory / "c.parquet")
+    assert table.num_rows == 24 and set(table["design"].to_pylist()) == {"derived", "paper"}
+    assert "12 flights x 2 design(s), 2 s each, sobol seed 1" in text
+    for summary in summarise(table):
+        assert f"{summary.recovery:.2%}" in text
+    assert text.count("worst flights,") == 2 and f"{directory / 'worst'}" in text
+    assert not partial_directory(directory / "c.parquet").exists()
+
+
+def test_the_command_writes_figures_and_recordings(ran):
+    _, _, directory = ran
+    assert sorted(p.name for p in (directory / "figures").iterdir()) == ["roa_derived.png", "roa_paper.png", "time_to_hover.png"]
+    assert len(list((directory / "worst").glob("flight-*-*.rrd"))) == 2
+
+
+def test_figures_of_an_envelope_without_the_mapped_states_are_histograms_only(tmp_path):
+    table = _table(["hover", "never"], [1.0, None], start_r=pa.array([0.1, 0.2]))
+    assert [p.name for p in write_figures(table, tmp_path)] == ["time_to_hover.png"]
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--range", "speed=0:1"], "unknown start state 'speed'"),
+        (["--range", "u=1"], "expected NAME=LOW:HIGH"),
+        (["--spread", "m=-2:0"], "must stay positive"),
+        (["--design", "derived,lqg"], "expected 'all' or distinct designs"),
+        (["--flights", "0"], "must be at least 1"),
+        (["--cross-check", "2"], "a share is between 0 and 1"),
+    ],
+)
+def test_bad_arguments_exit_2_with_the_reason(arguments, message, capsys):
+    with pytest.raises(SystemExit) as raised:
+        cli.main(["campaign", "--flights", "4", *arguments])
+    assert raised.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_an_unreachable_scheduler_is_named(tmp_path, capsys):
+    code = cli.main(["campaign", "--flights", "2", "--out", str(tmp_path / "x.parquet"), "--scheduler", "tcp://127.0.0.1:9"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in err and "nothing was flown" in err
+    assert not (tmp_path / "x.parquet").exists() and not partial_directory(tmp_path / "x.parquet").exists()
