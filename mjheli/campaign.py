@@ -280,8 +280,11 @@ def _chunk_results(tasks: list[ChunkTask], client) -> Iterator[tuple[int, pa.Tab
     from distributed import as_completed
 
     futures = {client.submit(fly_chunk, task, pure=False): task.index for task in tasks}
-    for future in as_completed(futures):
-        yield futures[future], future.result()
+    try:
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+    finally:  # interrupted or failed: the cluster stops flying chunks nobody will write
+        client.cancel(list(futures))
 
 
 def run_campaign(campaign: Campaign, out: str | Path, *, client=None, progress: bool = True) -> pa.Table:

@@ -17,6 +17,7 @@ import pyarrow.compute as pc
 from scipy.stats import binomtest
 
 from .batch import REASONS
+from .scenario_table import text_table
 
 SEVERITY = ("diverged", "rotor", "singular", "never")  # worst first; then the slowest recoveries
 CONFIDENCE = 0.95
@@ -90,10 +91,7 @@ def format_summary(summaries: list[DesignSummary]) -> str:
             _seconds(s.median_time_s), _seconds(s.p95_time_s), *(str(s.counts[name]) for name in SEVERITY),
             f"{s.cross_check_agree}/{s.cross_checked}" if s.cross_checked else "-",
         ])
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
-    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
-    lines.insert(1, "  ".join("-" * width for width in widths))
-    return "\n".join(lines)
+    return text_table(rows)
 
 
 def start_text(row: dict, digits: int = 3) -> str:

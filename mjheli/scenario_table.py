@@ -99,7 +99,12 @@ def format_table(results: list[ScenarioResult]) -> str:
         rows.append(row)
         if r.error:
             notes.append(f"case {r.case} {r.plant} {r.design}: {r.error}")
-    widths = [max(len(row[i]) for row in rows) for i in range(len(header))]
+    return "\n".join([text_table(rows), *notes])
+
+
+def text_table(rows: list[list[str]]) -> str:
+    """Rows of cells (the first the header) as aligned text columns, a rule under the header."""
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
     lines.insert(1, "  ".join("-" * width for width in widths))
-    return "\n".join(lines + notes)
+    return "\n".join(lines)

@@ -1,11 +1,14 @@
 """README.md's tables, regenerated from the program's own output.
 
-    python scripts/readme_tables.py [--readme README.md] [--duration 30] [--cases 1 2 ...] [--bench]
+    python scripts/readme_tables.py [--readme README.md] [--duration 30] [--cases 1 2 ...] [--bench] [--campaign N]
 
 Flies the cases with both designs on the MuJoCo plant (`mjheli.scenario_table.run_scenarios`,
 about 40 s for all ten) and rewrites what lies between the lines `<!-- table-11-5 start -->` and
 `<!-- table-11-5 end -->` of the README; with --bench it also runs scripts/bench.py's `run` (about
-three minutes) and rewrites the block between `<!-- bench start -->` and `<!-- bench end -->`.
+three minutes) and rewrites the block between `<!-- bench start -->` and `<!-- bench end -->`;
+with --campaign N it flies `mjheli campaign`'s default envelope with N flights and every design
+(about 30 s per 1,000 flights and design here), rewrites the block between `<!-- campaign start -->`
+and `<!-- campaign end -->` and writes the campaign's figures to docs/figures/.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -14,16 +17,24 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import os
+import tempfile
+import time
 from pathlib import Path
 
+from mjheli.campaign import Campaign, run_campaign
+from mjheli.campaign_figures import write_figures
+from mjheli.campaign_report import CONFIDENCE, SEVERITY, summarise
 from mjheli.cli import duration_argument
+from mjheli.design import DESIGNS
 from mjheli.scenario_table import ScenarioResult, run_scenarios
 from mjheli.scenarios import SCENARIOS
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 START, END = "<!-- table-11-5 start -->", "<!-- table-11-5 end -->"
 BENCH_START, BENCH_END = "<!-- bench start -->", "<!-- bench end -->"
-DESIGNS = ("derived", "paper")  # the table's columns, in this order
+CAMPAIGN_START, CAMPAIGN_END = "<!-- campaign start -->", "<!-- campaign end -->"
+FIGURES = README.parent / "docs" / "figures"
 
 
 def _time(result: ScenarioResult) -> str:
@@ -75,6 +86,30 @@ def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
     return "\n".join(lines)
 
 
+def campaign_table(table) -> str:
+    """The markdown table of a campaign's summary per design."""
+    lines = [f"| design | flights | reach hover | {CONFIDENCE:.0%} interval | median time | 95th percentile | "
+             + " | ".join(SEVERITY) + " | MuJoCo cross-check agrees |", "|---" * (7 + len(SEVERITY)) + "|"]
+    for s in summarise(table):
+        cells = [f"`{s.design}`", f"{s.flights}", f"{s.recovery:.2%}", f"{s.recovery_low:.2%} - {s.recovery_high:.2%}",
+                 f"{s.median_time_s:.2f} s", f"{s.p95_time_s:.2f} s", *(str(s.counts[name]) for name in SEVERITY),
+                 f"{s.cross_check_agree} of {s.cross_checked}"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run_campaign_block(flights: int, out: Path, figures: Path = FIGURES) -> str:
+    """Fly the default campaign with every design into `out`, write its figures to `figures`, return
+    the block."""
+    campaign = Campaign(flights=flights, designs=tuple(DESIGNS))
+    started = time.perf_counter()
+    table = run_campaign(campaign, out, progress=False)
+    wall = time.perf_counter() - started
+    write_figures(table, figures)
+    return (campaign_table(table) + f"\n\n{flights} flights of {campaign.duration:g} s per design, {len(DESIGNS)} designs, "
+            f"{campaign.sampler} seed {campaign.seed}: {wall:.0f} s of wall time on this machine ({os.cpu_count()} cores).")
+
+
 def replace_block(text: str, block: str, start_marker: str = START, end_marker: str = END) -> str:
     """`text` with the lines between the two markers replaced by `block`."""
     start, end = text.find(start_marker), text.find(end_marker)
@@ -89,13 +124,16 @@ def _rewrite(readme: Path, block: str, *markers: str) -> None:
     readme.write_text(replace_block(readme.read_text(), block, *markers))
 
 
-def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False) -> str:
-    """Fly `cases` with both designs on the MuJoCo plant, write their table into `readme` and return
-    it; with `bench`, the benchmark's table too."""
+def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
+        campaign: int = 0) -> str:
+    """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
+    it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's."""
     readme = Path(readme)
     replace_block(readme.read_text(), "")  # the markers are there: check before the flights
     if bench:
         replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
+    if campaign:
+        replace_block(readme.read_text(), "", CAMPAIGN_START, CAMPAIGN_END)
     table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=DESIGNS, duration=duration))
     _rewrite(readme, table)
     if bench:
@@ -104,6 +142,11 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         spec.loader.exec_module(module)
         table += "\n\n" + bench_table(module.run(), {**module.TARGETS, "campaign": module.CAMPAIGN_TARGET_S})
         _rewrite(readme, table.split("\n\n", 1)[1], BENCH_START, BENCH_END)
+    if campaign:
+        with tempfile.TemporaryDirectory() as folder:
+            block = run_campaign_block(campaign, Path(folder) / "campaign.parquet")
+        _rewrite(readme, block, CAMPAIGN_START, CAMPAIGN_END)
+        table += "\n\n" + block
     return table
 
 
@@ -113,8 +156,10 @@ def main(argv=None) -> None:
     parser.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
     parser.add_argument("--cases", type=int, nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     parser.add_argument("--bench", action="store_true", help="also run scripts/bench.py and write its table")
+    parser.add_argument("--campaign", type=int, default=0, metavar="N",
+                        help="also fly the default campaign with N flights per design and write its table and figures")
     args = parser.parse_args(argv)
-    print(run(args.readme, args.cases, args.duration, args.bench))
+    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign))
 
 
 if __name__ == "__main__":

@@ -104,3 +104,20 @@ def test_readme_tables_refuses_a_readme_without_markers(tmp_path):
     with pytest.raises(ValueError, match="no <!-- table-11-5 start -->"):
         _load("readme_tables").run(readme, cases=[10], duration=1.0)
     assert readme.read_text() == "# no table here\n"
+
+
+def test_readme_campaign_block_is_the_summary_of_the_flown_campaign(tmp_path):
+    """The campaign block: one markdown row per design with the summary's figures, and the figures written."""
+    tables = _load("readme_tables")
+    block = tables.run_campaign_block(8, tmp_path / "c.parquet", figures=tmp_path / "figures")
+    import pyarrow.parquet as pq
+
+    from mjheli.campaign_report import summarise
+
+    lines = block.splitlines()
+    assert lines[0].startswith("| design | flights | reach hover | 95% interval |")
+    assert lines[1].count("|---") == lines[0].count("|") - 1
+    for line, summary in zip(lines[2:], summarise(pq.read_table(tmp_path / "c.parquet"))):
+        assert line.startswith(f"| `{summary.design}` | 8 | {summary.recovery:.2%} |")
+    assert "8 flights of 30 s per design" in block
+    assert (tmp_path / "figures" / "time_to_hover.png").exists()
