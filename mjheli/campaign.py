@@ -262,12 +262,10 @@ def completed(out: Path, description: dict) -> pa.Table | None:
     if not out.is_file():
         return None
     try:
-        metadata = pq.read_schema(out).metadata or {}
-    except (OSError, pa.ArrowException):
-        return None  # not a results file: it is replaced once the campaign is complete
-    if json.loads(metadata.get(METADATA_KEY, b"null")) != description:
-        return None
-    return pq.read_table(out)
+        held = json.loads((pq.read_schema(out).metadata or {}).get(METADATA_KEY, b"null"))
+    except (OSError, ValueError, pa.ArrowException):
+        return None  # not a campaign's results: the file is replaced once this campaign is complete
+    return pq.read_table(out) if held == description else None
 
 
 def _chunk_results(tasks: list[ChunkTask], client) -> Iterator[tuple[int, pa.Table]]:

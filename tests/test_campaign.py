@@ -202,3 +202,15 @@ def test_the_judged_command_writes_1000_rows_and_resumes_after_a_kill_to_the_sam
     assert 2 <= len(list(partial.glob("chunk-*.parquet"))) < 4 and not killed.exists()
     subprocess.run([*command, "--out", str(killed)], check=True, capture_output=True, timeout=600)
     assert killed.read_bytes() == whole.read_bytes()
+
+
+def test_another_file_at_the_target_is_replaced_only_by_the_complete_results(tmp_path, monkeypatch):
+    path = tmp_path / "taken.parquet"
+    path.write_text("someone else's notes")
+    tiny = Campaign(flights=3, duration=0.2, cross_check=0.0)
+    monkeypatch.setattr(campaign, "fly_chunk", lambda task: (_ for _ in ()).throw(KeyboardInterrupt))
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(tiny, path, progress=False)
+    assert path.read_text() == "someone else's notes"
+    monkeypatch.undo()
+    assert run_campaign(tiny, path, progress=False).equals(pq.read_table(path))
