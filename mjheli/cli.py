@@ -16,7 +16,7 @@ from .compiled import KERNEL_CACHE, cache_is_cold
 from .controller import HoverController
 from .design import DESIGNS
 from .envelope import SAMPLERS, Envelope, load_envelope, parse_number
-from .errors import InputError, MjheliError, RecordingError, ViewerError
+from .errors import InputError, MjheliError, ParameterError, RecordingError, ViewerError
 from .files import check_target
 from .flight import (
     checked_duration,
@@ -27,6 +27,7 @@ from .flight import (
     saturation_share,
     time_to_hover,
 )
+from .params import R50, load_params
 from .plants import PLANTS, make_plant
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
@@ -246,6 +247,8 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--design", type=_designs, default=("derived",), metavar="LIST",
                           help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; default derived)")
     campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
+    campaign.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+                          help="the nominal helicopter, designed for and spread (default: the report's R-50, models/r50.toml)")
     campaign.add_argument("--cross-check", type=_share, default=0.01, metavar="SHARE",
                           help="share of the flights flown again on the MuJoCo plant (default 0.01)")
     campaign.add_argument("--chunk-size", type=_whole(1), default=250, help="flights per task and per partial file (default 250)")
@@ -358,8 +361,8 @@ def _campaign(args: argparse.Namespace) -> int:
     try:
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             designs=args.design, duration=args.duration, cross_check=args.cross_check,
-                            chunk_size=args.chunk_size)
-    except InputError as error:
+                            chunk_size=args.chunk_size, params=R50 if args.params is None else load_params(args.params))
+    except (InputError, ParameterError) as error:
         args.parser.error(str(error))
     try:
         client = _dask_client(args.scheduler) if args.scheduler else None

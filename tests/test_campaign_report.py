@@ -123,6 +123,7 @@ def test_figures_of_an_envelope_without_the_mapped_states_are_histograms_only(tm
         (["--design", "derived,lqg"], "expected 'all' or distinct designs"),
         (["--flights", "0"], "must be at least 1"),
         (["--cross-check", "2"], "a share is between 0 and 1"),
+        (["--params", "/nonexistent/heli.toml"], "cannot read parameter file"),
     ],
 )
 def test_bad_arguments_exit_2_with_the_reason(arguments, message, capsys):
