@@ -132,7 +132,7 @@ def pick_design(stacked, d):
     return DesignArrays(
         stacked[0][d], stacked[1][d], stacked[2][d], stacked[3][d], stacked[4][d], stacked[5][d], stacked[6][d],
         stacked[7][d], stacked[8][d], stacked[9][d], stacked[10][d], stacked[11][d], stacked[12][d], stacked[13][d],
-        stacked[14][d], stacked[15][d], stacked[16][d], stacked[17][d],
+        stacked[14][d], stacked[15][d], stacked[16][d], stacked[17][d], stacked[18][d], stacked[19][d],
     )
 
 

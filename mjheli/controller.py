@@ -69,6 +69,9 @@ def update_into(a, x_hat, x_i, started, measurement, commanded, applied):
     integration); otherwise they keep charging during the long saturated recoveries of Table
     11.5 and overshoot once the helicopter is back near hover. A design that starts from the
     measurement sets the measured states of the estimate at the first sample (`started` False).
+    The regulator acts on the estimate clipped to the design's `feedback_limits` and the
+    integrators charge with the output clipped to its `integral_limits` (unbounded in paper and
+    derived, where clipping leaves every value as it is).
     """
     y = measurement - a.operating_outputs
     y[6] = (y[6] + math.pi) % (2.0 * math.pi) - math.pi  # heading error the short way round
@@ -82,7 +85,7 @@ def update_into(a, x_hat, x_i, started, measurement, commanded, applied):
     for k in range(commanded.shape[0]):
         total = a.operating_inputs[k] - a.L_d[k] * a.K_dist
         for j in range(n):
-            total -= a.L_x[k, j] * x_hat[j]
+            total -= a.L_x[k, j] * min(max(x_hat[j], a.feedback_limits[j, 0]), a.feedback_limits[j, 1])
         for j in range(x_i.shape[0]):
             total -= a.L_i[k, j] * x_i[j]
         commanded[k] = total
@@ -90,7 +93,7 @@ def update_into(a, x_hat, x_i, started, measurement, commanded, applied):
         saturated = saturated or applied[k] != total
     if not (a.anti_windup and saturated):
         for j in range(x_i.shape[0]):
-            x_i[j] -= y[a.integrated[j]]  # (10.28)
+            x_i[j] -= min(max(y[a.integrated[j]], a.integral_limits[j, 0]), a.integral_limits[j, 1])  # (10.28)
     predict_into(a, x_hat, y, applied - a.operating_inputs)
 
 

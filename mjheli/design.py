@@ -220,6 +220,8 @@ class DesignArrays(NamedTuple):
     Gamma_coriolis: np.ndarray  # (n, 3), zeros where the design has none
     coriolis: bool
     estimate_offset: np.ndarray  # (n,)
+    feedback_limits: np.ndarray  # (n, 2) lower and upper bound of each estimated state's deviation in u = -L z
+    integral_limits: np.ndarray  # (n_i, 2) lower and upper bound of each integrated output's deviation in (10.28)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -240,6 +242,8 @@ class ControllerDesign:
     starts_from_measurement: bool  # first update sets the measured states of the estimate
     Gamma_coriolis: np.ndarray | None  # ZOH input of the velocity x rate products, or None
     input_limits: np.ndarray  # (4, 2) saturation, from the parameter file
+    feedback_limits: np.ndarray  # (n, 2) the regulator acts on the estimate clipped to these (+-inf: as is)
+    integral_limits: np.ndarray  # (n_i, 2) the integrators charge with the output clipped to these
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -274,11 +278,20 @@ class ControllerDesign:
             anti_windup=self.anti_windup, starts_from_measurement=self.starts_from_measurement,
             Gamma_coriolis=np.zeros((n, 3)) if self.Gamma_coriolis is None else contiguous(self.Gamma_coriolis),
             coriolis=self.Gamma_coriolis is not None, estimate_offset=self.estimate_offset,
+            feedback_limits=contiguous(self.feedback_limits, dtype=float),
+            integral_limits=contiguous(self.integral_limits, dtype=float),
         )
 
 
+Limits = dict[str, tuple[float, float]]  # state or output name -> (lower, upper) bound of its deviation
+UNBOUNDED = (-np.inf, np.inf)
+
+
 def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, anti_windup: bool,
-            starts_from_measurement: bool, coriolis: bool) -> ControllerDesign:
+            starts_from_measurement: bool, coriolis: bool, feedback_limits: Limits | None = None,
+            integral_limits: Limits | None = None) -> ControllerDesign:
+    """The design `name`; states and outputs missing from the limits are unbounded."""
+    feedback_limits, integral_limits = feedback_limits or {}, integral_limits or {}
     plant = discretise(model, SAMPLE_TIME)
     Phi_z, Gamma_z = augmented_system(plant, weights.integrated)
     Q1 = np.diag(np.concatenate([weights.Q1s, [weights.Q1d], weights.Q1i]))
@@ -289,6 +302,8 @@ def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, 
         anti_windup=anti_windup, starts_from_measurement=starts_from_measurement,
         Gamma_coriolis=coriolis_input_matrix(model, SAMPLE_TIME) if coriolis else None,
         input_limits=np.array(params.input_limits),
+        feedback_limits=np.array([feedback_limits.get(state, UNBOUNDED) for state in model.state_names]),
+        integral_limits=np.array([integral_limits.get(output, UNBOUNDED) for output in weights.integrated]),
     )
 
 
