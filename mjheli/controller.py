@@ -70,8 +70,8 @@ def update_into(a, x_hat, x_i, started, measurement, commanded, applied):
     11.5 and overshoot once the helicopter is back near hover. A design that starts from the
     measurement sets the measured states of the estimate at the first sample (`started` False).
     The regulator acts on the estimate clipped to the design's `feedback_limits` and the
-    integrators charge with the output clipped to its `integral_limits` (unbounded in paper and
-    derived, where clipping leaves every value as it is).
+    integrators charge with the output clipped to its `integral_limits` (the governed design's
+    bounds; unbounded in the others, where clipping leaves every value as it is).
     """
     y = measurement - a.operating_outputs
     y[6] = (y[6] + math.pi) % (2.0 * math.pi) - math.pi  # heading error the short way round
@@ -102,7 +102,7 @@ class HoverController:
 
     Parameters
     ----------
-    design : "derived", "paper" or a ControllerDesign
+    design : "derived", "paper", "governed" or a ControllerDesign
         A registered design name (`mjheli.design.DESIGNS`), made for `params`, or a design.
     params : Params
         Helicopter parameters a named design is made for (ignored for a ready design).

@@ -14,7 +14,7 @@ not measured: x^ comes from the one-step Kalman predictor (10.38)-(10.41)
 
     x^(k+1) = Phi x^(k) + Gamma u_applied(k) + Gamma_d d + K (y(k) - H x^(k)).
 
-Two designs:
+Three designs:
 
 - ``"paper"``: the report's published model (8.64)-(8.67), its weights, K_dist = -0.1226
   (twice the model's -0.0616, docs/model.md 12.3), operating point u_col = 0.1026 rad, integrators
@@ -22,6 +22,11 @@ Two designs:
 - ``"derived"``: our 13-state linearisation about `mjheli.trim()`, our weights (see
   `derived_weights`), K_dist from the model (0 at the true trim), integrators on u, v, w, psi
   only, and conditional integration as anti-windup.
+- ``"governed"``: the derived design's gains, model and predictor with bounded errors: the
+  regulator acts on the estimate clipped to `GOVERNED_FEEDBACK_LIMITS` and the integrators
+  charge with the output clipped to `GOVERNED_INTEGRAL_LIMITS` (see `governed_design`). Inside
+  the bounds it is the derived design; outside, each large error is answered as if it were at
+  its bound, so the commands stay where the linear design holds.
 
 Why the derived design integrates four outputs, not seven: with four inputs, at most four
 integrators can be placed. The integrals of p, q, r duplicate phi, theta, psi (phi' = p), so
@@ -325,7 +330,35 @@ def derived_design(params: Params = R50) -> ControllerDesign:
                    anti_windup=True, starts_from_measurement=True, coriolis=True)
 
 
-DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {"derived": derived_design, "paper": paper_design}
+# Bounds of the governed design, deviations from trim (m/s, rad). Velocity: to brake, the derived
+# gains tilt the disc by L_x[u_long, u] / L_x[u_long, theta], about 0.15 rad per m/s, so 14 m/s
+# asks for a near-vertical pitch; 2 m/s asks for about 0.3 rad. Heading: the pedal saturates
+# below 0.1 rad of heading error; beyond it the yaw rate builds up to several rad/s and couples
+# into roll and pitch. Climb: the linear law answers w < 0 by cutting the collective to its
+# stop; in its own upwash the rotor then loses its thrust and with it the cyclic's moment (and
+# the inflow can have no solution), so the collective is cut for at most 0.25 m/s of climb and
+# gravity brakes the rest, while the integrator charges with at most 0.5 m/s of it.
+GOVERNED_FEEDBACK_LIMITS: Limits = {"u": (-2.0, 2.0), "v": (-2.0, 2.0), "w": (-0.25, np.inf), "psi": (-0.1, 0.1)}
+GOVERNED_INTEGRAL_LIMITS: Limits = {"u": (-2.0, 2.0), "v": (-2.0, 2.0), "w": (-0.5, np.inf), "psi": (-0.1, 0.1)}
+
+
+def governed_design(params: Params = R50) -> ControllerDesign:
+    """The derived design with bounded errors, a saturating command governor: the regulator
+    sees each velocity and heading error at most at its bound (`GOVERNED_FEEDBACK_LIMITS`), so
+    a large offset is flown out at a bounded attitude, yaw rate and collective instead of the
+    linear law's answer, which saturates the actuators and tumbles the helicopter; the
+    integrators charge with the same bounded errors (`GOVERNED_INTEGRAL_LIMITS`), so that they
+    do not wind up while the unsaturated commands fly a long recovery. Near hover, within the
+    bounds, it is the derived design, and so shares its linear closed loop."""
+    model = linearise(params)
+    return _design("governed", model, derived_weights(model.state_names), params,
+                   anti_windup=True, starts_from_measurement=True, coriolis=True,
+                   feedback_limits=GOVERNED_FEEDBACK_LIMITS, integral_limits=GOVERNED_INTEGRAL_LIMITS)
+
+
+DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {
+    "derived": derived_design, "paper": paper_design, "governed": governed_design,
+}
 
 
 def make_design(name: str, params: Params = R50) -> ControllerDesign:
