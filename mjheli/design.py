@@ -37,9 +37,9 @@ solves this exactly: it splits z into a stabilisable part and the input-invarian
 (d and those three), solves `discrete_lqr` on the first and treats the second as constant
 exogenous signals, which is the limit the report's recursion converges to.
 
-A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`)
-and never changes; `mjheli.controller.HoverController` runs one. To add a design, write a
-function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
+A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`,
+`governed_design`) and never changes; `mjheli.controller.HoverController` runs one. To add a
+design, write a function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
 """
 
 from __future__ import annotations
