@@ -332,14 +332,14 @@ def derived_design(params: Params = R50) -> ControllerDesign:
 
 # Bounds of the governed design, deviations from trim (m/s, rad). Velocity: to brake, the derived
 # gains tilt the disc by L_x[u_long, u] / L_x[u_long, theta], about 0.15 rad per m/s, so 14 m/s
-# asks for a near-vertical pitch; 2 m/s asks for about 0.3 rad. Heading: the pedal saturates
+# asks for a near-vertical pitch; 2.25 m/s asks for about 0.33 rad. Heading: the pedal saturates
 # below 0.1 rad of heading error; beyond it the yaw rate builds up to several rad/s and couples
 # into roll and pitch. Climb: the linear law answers w < 0 by cutting the collective to its
 # stop; in its own upwash the rotor then loses its thrust and with it the cyclic's moment (and
 # the inflow can have no solution), so the collective is cut for at most 0.25 m/s of climb and
 # gravity brakes the rest, while the integrator charges with at most 0.5 m/s of it.
-GOVERNED_FEEDBACK_LIMITS: Limits = {"u": (-2.0, 2.0), "v": (-2.0, 2.0), "w": (-0.25, np.inf), "psi": (-0.1, 0.1)}
-GOVERNED_INTEGRAL_LIMITS: Limits = {"u": (-2.0, 2.0), "v": (-2.0, 2.0), "w": (-0.5, np.inf), "psi": (-0.1, 0.1)}
+GOVERNED_FEEDBACK_LIMITS: Limits = {"u": (-2.25, 2.25), "v": (-2.25, 2.25), "w": (-0.25, np.inf), "psi": (-0.1, 0.1)}
+GOVERNED_INTEGRAL_LIMITS: Limits = {"u": (-2.25, 2.25), "v": (-2.25, 2.25), "w": (-0.5, np.inf), "psi": (-0.1, 0.1)}
 
 
 def governed_design(params: Params = R50) -> ControllerDesign:

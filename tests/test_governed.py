@@ -82,7 +82,7 @@ def test_within_the_bounds_governed_commands_what_derived_commands():
         assert np.all((limits[:, 0] < deviation) & (deviation < limits[:, 1]))
 
 
-@pytest.mark.parametrize(("name", "large", "bound"), [("u", 14.0, 2.0), ("v", -8.0, -2.0), ("psi", np.pi / 2, 0.1),
+@pytest.mark.parametrize(("name", "large", "bound"), [("u", 14.0, 2.25), ("v", -8.0, -2.25), ("psi", np.pi / 2, 0.1),
                                                        ("w", -10.0, -0.25)])
 def test_a_large_error_is_answered_as_if_it_were_at_its_bound(name, large, bound):
     """At the first sample the estimate is the measurement: governed at the large error commands
