@@ -14,7 +14,7 @@ not measured: x^ comes from the one-step Kalman predictor (10.38)-(10.41)
 
     x^(k+1) = Phi x^(k) + Gamma u_applied(k) + Gamma_d d + K (y(k) - H x^(k)).
 
-Two designs:
+Three designs:
 
 - ``"paper"``: the report's published model (8.64)-(8.67), its weights, K_dist = -0.1226
   (twice the model's -0.0616, docs/model.md 12.3), operating point u_col = 0.1026 rad, integrators
@@ -22,6 +22,11 @@ Two designs:
 - ``"derived"``: our 13-state linearisation about `mjheli.trim()`, our weights (see
   `derived_weights`), K_dist from the model (0 at the true trim), integrators on u, v, w, psi
   only, and conditional integration as anti-windup.
+- ``"governed"``: the derived design's gains, model and predictor with bounded errors: the
+  regulator acts on the estimate clipped to `GOVERNED_FEEDBACK_LIMITS` and the integrators
+  charge with the output clipped to `GOVERNED_INTEGRAL_LIMITS` (see `governed_design`). Inside
+  the bounds it is the derived design; outside, each large error is answered as if it were at
+  its bound, so the commands stay where the linear design holds.
 
 Why the derived design integrates four outputs, not seven: with four inputs, at most four
 integrators can be placed. The integrals of p, q, r duplicate phi, theta, psi (phi' = p), so
@@ -32,9 +37,9 @@ solves this exactly: it splits z into a stabilisable part and the input-invarian
 (d and those three), solves `discrete_lqr` on the first and treats the second as constant
 exogenous signals, which is the limit the report's recursion converges to.
 
-A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`)
-and never changes; `mjheli.controller.HoverController` runs one. To add a design, write a
-function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
+A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`,
+`governed_design`) and never changes; `mjheli.controller.HoverController` runs one. To add a
+design, write a function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
 """
 
 from __future__ import annotations
@@ -220,6 +225,8 @@ class DesignArrays(NamedTuple):
     Gamma_coriolis: np.ndarray  # (n, 3), zeros where the design has none
     coriolis: bool
     estimate_offset: np.ndarray  # (n,)
+    feedback_limits: np.ndarray  # (n, 2) lower and upper bound of each estimated state's deviation in u = -L z
+    integral_limits: np.ndarray  # (n_i, 2) lower and upper bound of each integrated output's deviation in (10.28)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -240,6 +247,8 @@ class ControllerDesign:
     starts_from_measurement: bool  # first update sets the measured states of the estimate
     Gamma_coriolis: np.ndarray | None  # ZOH input of the velocity x rate products, or None
     input_limits: np.ndarray  # (4, 2) saturation, from the parameter file
+    feedback_limits: np.ndarray  # (n, 2) the regulator acts on the estimate clipped to these (+-inf: as is)
+    integral_limits: np.ndarray  # (n_i, 2) the integrators charge with the output clipped to these
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -274,11 +283,20 @@ class ControllerDesign:
             anti_windup=self.anti_windup, starts_from_measurement=self.starts_from_measurement,
             Gamma_coriolis=np.zeros((n, 3)) if self.Gamma_coriolis is None else contiguous(self.Gamma_coriolis),
             coriolis=self.Gamma_coriolis is not None, estimate_offset=self.estimate_offset,
+            feedback_limits=contiguous(self.feedback_limits, dtype=float),
+            integral_limits=contiguous(self.integral_limits, dtype=float),
         )
 
 
+Limits = dict[str, tuple[float, float]]  # state or output name -> (lower, upper) bound of its deviation
+UNBOUNDED = (-np.inf, np.inf)
+
+
 def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, anti_windup: bool,
-            starts_from_measurement: bool, coriolis: bool) -> ControllerDesign:
+            starts_from_measurement: bool, coriolis: bool, feedback_limits: Limits | None = None,
+            integral_limits: Limits | None = None) -> ControllerDesign:
+    """The design `name`; states and outputs missing from the limits are unbounded."""
+    feedback_limits, integral_limits = feedback_limits or {}, integral_limits or {}
     plant = discretise(model, SAMPLE_TIME)
     Phi_z, Gamma_z = augmented_system(plant, weights.integrated)
     Q1 = np.diag(np.concatenate([weights.Q1s, [weights.Q1d], weights.Q1i]))
@@ -289,6 +307,8 @@ def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, 
         anti_windup=anti_windup, starts_from_measurement=starts_from_measurement,
         Gamma_coriolis=coriolis_input_matrix(model, SAMPLE_TIME) if coriolis else None,
         input_limits=np.array(params.input_limits),
+        feedback_limits=np.array([feedback_limits.get(state, UNBOUNDED) for state in model.state_names]),
+        integral_limits=np.array([integral_limits.get(output, UNBOUNDED) for output in weights.integrated]),
     )
 
 
@@ -310,7 +330,35 @@ def derived_design(params: Params = R50) -> ControllerDesign:
                    anti_windup=True, starts_from_measurement=True, coriolis=True)
 
 
-DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {"derived": derived_design, "paper": paper_design}
+# Bounds of the governed design, deviations from trim (m/s, rad). Velocity: to brake, the derived
+# gains tilt the disc by L_x[u_long, u] / L_x[u_long, theta], about 0.15 rad per m/s, so 14 m/s
+# asks for a near-vertical pitch; 2.25 m/s asks for about 0.33 rad. Heading: the pedal saturates
+# below 0.1 rad of heading error; beyond it the yaw rate builds up to several rad/s and couples
+# into roll and pitch. Climb: the linear law answers w < 0 by cutting the collective to its
+# stop; in its own upwash the rotor then loses its thrust and with it the cyclic's moment (and
+# the inflow can have no solution), so the collective is cut for at most 0.25 m/s of climb and
+# gravity brakes the rest, while the integrator charges with at most 0.5 m/s of it.
+GOVERNED_FEEDBACK_LIMITS: Limits = {"u": (-2.25, 2.25), "v": (-2.25, 2.25), "w": (-0.25, np.inf), "psi": (-0.1, 0.1)}
+GOVERNED_INTEGRAL_LIMITS: Limits = {"u": (-2.25, 2.25), "v": (-2.25, 2.25), "w": (-0.5, np.inf), "psi": (-0.1, 0.1)}
+
+
+def governed_design(params: Params = R50) -> ControllerDesign:
+    """The derived design with bounded errors, a saturating command governor: the regulator
+    sees each velocity and heading error at most at its bound (`GOVERNED_FEEDBACK_LIMITS`), so
+    a large offset is flown out at a bounded attitude, yaw rate and collective instead of the
+    linear law's answer, which saturates the actuators and tumbles the helicopter; the
+    integrators charge with the same bounded errors (`GOVERNED_INTEGRAL_LIMITS`), so that they
+    do not wind up while the unsaturated commands fly a long recovery. Near hover, within the
+    bounds, it is the derived design, and so shares its linear closed loop."""
+    model = linearise(params)
+    return _design("governed", model, derived_weights(model.state_names), params,
+                   anti_windup=True, starts_from_measurement=True, coriolis=True,
+                   feedback_limits=GOVERNED_FEEDBACK_LIMITS, integral_limits=GOVERNED_INTEGRAL_LIMITS)
+
+
+DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {
+    "derived": derived_design, "paper": paper_design, "governed": governed_design,
+}
 
 
 def make_design(name: str, params: Params = R50) -> ControllerDesign:
