@@ -1,6 +1,6 @@
 """Robustness campaigns: many closed-loop flights from starts drawn over an envelope, one row each.
 
-    campaign = Campaign(flights=1000, seed=1)                       # the default envelope, derived design
+    campaign = Campaign(flights=1000, seed=1)                       # the default envelope, governed design
     table = run_campaign(campaign, "results.parquet")               # a pyarrow Table, also on disk
 
 The sample (`mjheli.envelope`) is drawn once from the seed; the flights are cut into chunks of
@@ -61,7 +61,7 @@ class Campaign:
     seed: int = 1
     sampler: str = "sobol"
     envelope: Envelope = dataclasses.field(default_factory=Envelope)
-    designs: tuple[str, ...] = ("derived",)
+    designs: tuple[str, ...] = ("governed",)  # the design that recovers from the default envelope
     duration: float = 30.0
     cross_check: float = 0.01
     chunk_size: int = 250

@@ -214,8 +214,9 @@ def _parser() -> argparse.ArgumentParser:
     scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both",
                            help="plant to fly on: the MuJoCo plant, the Newton-Euler reference model or both "
                            "(default both)")
-    scenarios.add_argument("--design", choices=(*DESIGNS, "both"), default="derived",
-                           help="controller design: the report's matrices (paper), ours (derived) or both "
+    scenarios.add_argument("--design", choices=(*DESIGNS, "all"), default="derived",
+                           help="controller design: the report's matrices (paper), ours (derived), ours with bounded "
+                           "errors (governed) or all "
                            "(default derived)")
     scenarios.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per case (default 30)")
     scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
@@ -244,8 +245,9 @@ def _parser() -> argparse.ArgumentParser:
                           help="start offset range of one state, repeatable, e.g. --range psi=-pi:pi; LOW = HIGH fixes it")
     campaign.add_argument("--spread", type=_range, action="append", default=[], metavar="FIELD=LOW:HIGH", dest="spreads",
                           help="relative spread of a parameter-file field, repeatable, e.g. --spread m=-0.1:0.1")
-    campaign.add_argument("--design", type=_designs, default=("derived",), metavar="LIST",
-                          help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; default derived)")
+    campaign.add_argument("--design", type=_designs, default=None, metavar="LIST",
+                          help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; "
+                          "default governed, the design that recovers from the default envelope)")
     campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
     campaign.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
                           help="the nominal helicopter, designed for and spread (default: the report's R-50, models/r50.toml)")
@@ -329,7 +331,7 @@ def _older(target: Path) -> str:
 
 def _scenarios(args: argparse.Namespace) -> int:
     plants = tuple(PLANTS) if args.plant == "both" else (args.plant,)
-    designs = tuple(DESIGNS) if args.design == "both" else (args.design,)
+    designs = tuple(DESIGNS) if args.design == "all" else (args.design,)
     results = run_scenarios(
         cases=args.cases or tuple(SCENARIOS), plants=plants, designs=designs,
         duration=args.duration, progress=ProgressBar(),
@@ -359,9 +361,10 @@ def _campaign(args: argparse.Namespace) -> int:
     from .campaign_report import format_summary, format_worst, record_worst, summarise, worst_flights
 
     try:
+        chosen = {} if args.design is None else {"designs": args.design}
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
-                            designs=args.design, duration=args.duration, cross_check=args.cross_check,
-                            chunk_size=args.chunk_size, params=R50 if args.params is None else load_params(args.params))
+                            duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
+                            params=R50 if args.params is None else load_params(args.params), **chosen)
     except (InputError, ParameterError) as error:
         args.parser.error(str(error))
     try:

@@ -292,11 +292,14 @@ Limits = dict[str, tuple[float, float]]  # state or output name -> (lower, upper
 UNBOUNDED = (-np.inf, np.inf)
 
 
+def bounds(limits: Limits, names) -> np.ndarray:
+    """(len(names), 2) bounds of the named states or outputs; those missing from `limits` are unbounded."""
+    return np.array([limits.get(name, UNBOUNDED) for name in names], dtype=float).reshape(len(names), 2)
+
+
 def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, anti_windup: bool,
-            starts_from_measurement: bool, coriolis: bool, feedback_limits: Limits | None = None,
-            integral_limits: Limits | None = None) -> ControllerDesign:
-    """The design `name`; states and outputs missing from the limits are unbounded."""
-    feedback_limits, integral_limits = feedback_limits or {}, integral_limits or {}
+            starts_from_measurement: bool, coriolis: bool) -> ControllerDesign:
+    """The design `name`, its errors unbounded."""
     plant = discretise(model, SAMPLE_TIME)
     Phi_z, Gamma_z = augmented_system(plant, weights.integrated)
     Q1 = np.diag(np.concatenate([weights.Q1s, [weights.Q1d], weights.Q1i]))
@@ -307,8 +310,7 @@ def _design(name: str, model: LinearModel, weights: Weights, params: Params, *, 
         anti_windup=anti_windup, starts_from_measurement=starts_from_measurement,
         Gamma_coriolis=coriolis_input_matrix(model, SAMPLE_TIME) if coriolis else None,
         input_limits=np.array(params.input_limits),
-        feedback_limits=np.array([feedback_limits.get(state, UNBOUNDED) for state in model.state_names]),
-        integral_limits=np.array([integral_limits.get(output, UNBOUNDED) for output in weights.integrated]),
+        feedback_limits=bounds({}, model.state_names), integral_limits=bounds({}, weights.integrated),
     )
 
 
@@ -350,10 +352,12 @@ def governed_design(params: Params = R50) -> ControllerDesign:
     integrators charge with the same bounded errors (`GOVERNED_INTEGRAL_LIMITS`), so that they
     do not wind up while the unsaturated commands fly a long recovery. Near hover, within the
     bounds, it is the derived design, and so shares its linear closed loop."""
-    model = linearise(params)
-    return _design("governed", model, derived_weights(model.state_names), params,
-                   anti_windup=True, starts_from_measurement=True, coriolis=True,
-                   feedback_limits=GOVERNED_FEEDBACK_LIMITS, integral_limits=GOVERNED_INTEGRAL_LIMITS)
+    derived = derived_design(params)
+    return dataclasses.replace(
+        derived, name="governed",
+        feedback_limits=bounds(GOVERNED_FEEDBACK_LIMITS, derived.state_names),
+        integral_limits=bounds(GOVERNED_INTEGRAL_LIMITS, derived.weights.integrated),
+    )
 
 
 DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {

@@ -16,6 +16,7 @@ from mjheli import cli
 from mjheli.campaign import partial_directory
 from mjheli.campaign_figures import recovery_map, write_figures
 from mjheli.campaign_report import CONFIDENCE, format_summary, summarise, worst_flights
+from mjheli.design import DESIGNS
 
 
 def _table(outcomes, times, designs=None, mujoco=None, **columns):
@@ -95,18 +96,19 @@ def test_the_command_writes_the_file_and_prints_the_table(ran):
     code, text, directory = ran
     assert code == 0
     table = pq.read_table(directory / "c.parquet")
-    assert table.num_rows == 24 and set(table["design"].to_pylist()) == {"derived", "paper"}
-    assert "12 flights x 2 design(s), 2 s each, sobol seed 1" in text
+    assert table.num_rows == 12 * len(DESIGNS) and table["design"].to_pylist()[: len(DESIGNS)] == list(DESIGNS)
+    assert f"12 flights x {len(DESIGNS)} design(s), 2 s each, sobol seed 1" in text
     for summary in summarise(table):
         assert f"{summary.recovery:.2%}" in text
-    assert text.count("worst flights,") == 2 and f"{directory / 'worst'}" in text
+    assert text.count("worst flights,") == len(DESIGNS) and f"{directory / 'worst'}" in text
     assert not partial_directory(directory / "c.parquet").exists()
 
 
 def test_the_command_writes_figures_and_recordings(ran):
     _, _, directory = ran
-    assert sorted(p.name for p in (directory / "figures").iterdir()) == ["roa_derived.png", "roa_paper.png", "time_to_hover.png"]
-    assert len(list((directory / "worst").glob("flight-*-*.rrd"))) == 2
+    names = sorted(p.name for p in (directory / "figures").iterdir())
+    assert names == sorted([*(f"roa_{design}.png" for design in DESIGNS), "time_to_hover.png"])
+    assert len(list((directory / "worst").glob("flight-*-*.rrd"))) == len(DESIGNS)
 
 
 def test_figures_of_an_envelope_without_the_mapped_states_are_histograms_only(tmp_path):
