@@ -26,7 +26,6 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import qmc
 
 from .errors import InputError, ParameterError
 from .params import LIMIT_FIELDS, UNITS, Params
@@ -132,6 +131,8 @@ class Envelope:
         dimensions = self.dimensions
         if not dimensions:
             return np.empty((count, 0))
+        from scipy.stats import qmc  # 0.35 s of import: paid by campaigns, not by every command
+
         d = len(dimensions)
         if sampler == "sobol":  # a power of two keeps the sequence balanced; its first `count` points
             unit = qmc.Sobol(d, scramble=True, seed=seed).random_base2(max(0, math.ceil(math.log2(max(count, 1)))))[:count]

@@ -19,6 +19,7 @@ from mjheli.flight import SCENARIOS, checked_duration, fly, initial_state, make_
 from mjheli.plants import PLANTS
 from mjheli.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
 
+LINE_STYLES = ("-", "--", "-.", ":")  # one per design, in the order of DESIGNS
 PANELS = {  # file suffix -> (title, [(label, column getter)], unit)
     "velocity": ("Body velocities (Figure 11.2)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[VELOCITY]], "m/s"),
     "attitude": ("Euler angles (Figure 11.3)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[EULER]], "rad"),
@@ -52,7 +53,7 @@ def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "m
             figure, axes = plt.subplots(len(columns), 1, sharex=True, figsize=(8, 1.8 * len(columns) + 1), squeeze=False)
             for axis, (label, (field, index)) in zip(axes[:, 0], columns):
                 for design, trajectory in flights.items():
-                    style = "-" if design == "derived" else "--"
+                    style = LINE_STYLES[list(DESIGNS).index(design) % len(LINE_STYLES)]
                     axis.plot(trajectory.time, getattr(trajectory, field)[:, index], label=design, linestyle=style)
                 axis.set_ylabel(f"{label} [{unit}]")
                 axis.grid(True, alpha=0.3)
