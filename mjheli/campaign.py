@@ -89,7 +89,7 @@ class Campaign:
         return {
             "flights": self.flights, "seed": self.seed, "sampler": self.sampler, "envelope": self.envelope.to_dict(),
             "designs": list(self.designs), "duration": self.duration, "cross_check": self.cross_check,
-            "chunk_size": self.chunk_size, "params": dataclasses.asdict(self.params), "software": software(),
+            "chunk_size": self.chunk_size, "params": self.params.fields(), "software": software(),
         }
 
     @property

@@ -27,7 +27,7 @@ from .flight import (
     saturation_share,
     time_to_hover,
 )
-from .params import R50, load_params
+from .params import R50, Params, load_params
 from .plants import PLANTS, make_plant
 from .scenario_table import format_table, run_scenarios
 from .scenarios import SCENARIOS
@@ -162,6 +162,14 @@ def _range(text: str) -> tuple[str, tuple[float, float]]:
     return name, (_number(low), _number(high))
 
 
+def _params_file(text: str) -> Params:
+    """A parameter file for argparse, read and checked before anything flies."""
+    try:
+        return load_params(text)
+    except ParameterError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _designs(text: str) -> tuple[str, ...]:
     names = tuple(DESIGNS) if text == "all" else tuple(text.split(","))
     unknown = [name for name in names if name not in DESIGNS]
@@ -191,6 +199,8 @@ def _parser() -> argparse.ArgumentParser:
                        help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")
     fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design")
     fly.add_argument("--duration", type=duration_argument, default=20.0, help="seconds to fly (default 20)")
+    fly.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
+                     help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
     recording = fly.add_argument_group("recording")
     recording.add_argument("--save", default=None, metavar="PATH",
                            help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING}); a path that "
@@ -219,6 +229,8 @@ def _parser() -> argparse.ArgumentParser:
                            "errors (governed) or all "
                            "(default derived)")
     scenarios.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per case (default 30)")
+    scenarios.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
+                           help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
     scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
     scenarios.add_argument("--json", action="store_true",
                            help="print one JSON array of objects instead of the table, one object per case, "
@@ -249,7 +261,7 @@ def _parser() -> argparse.ArgumentParser:
                           help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; "
                           "default governed, the design that recovers from the default envelope)")
     campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
-    campaign.add_argument("--params", type=Path, default=None, metavar="FILE.toml",
+    campaign.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                           help="the nominal helicopter, designed for and spread (default: the report's R-50, models/r50.toml)")
     campaign.add_argument("--cross-check", type=_share, default=0.01, metavar="SHARE",
                           help="share of the flights flown again on the MuJoCo plant (default 0.01)")
@@ -280,20 +292,22 @@ def _fly(args: argparse.Namespace) -> int:
     else:
         scenario = SCENARIOS[args.case or DEFAULT_CASE]
         offsets, label = scenario.offsets, f"case {scenario.case}: {scenario.description}"
-    start = initial_state(offsets)
-    controller = HoverController(design=args.design)
+    params = args.params
+    start = initial_state(offsets, params)
+    controller = HoverController(args.design, params)
     case = scenario.case if scenario is not None else None
     try:
-        trajectory = fly(make_plant(FLIGHT_PLANT), controller, start, duration=args.duration, scenario=case)
+        trajectory = fly(make_plant(FLIGHT_PLANT, params), controller, start, duration=args.duration, scenario=case)
     except MjheliError as error:
         print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
         if target is not None:
             print(f"mjheli fly: no recording was written{_older(target)}", file=sys.stderr)
         return 1
-    replays, replay_notes = replays_on_other_plants(trajectory)
+    replays, replay_notes = replays_on_other_plants(trajectory, params)
 
     hover = time_to_hover(trajectory)
-    lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant"]
+    lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant",
+             f"  helicopter: {params.label}"]
     lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                  + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
     for name, states in replays.items():
@@ -308,7 +322,7 @@ def _fly(args: argparse.Namespace) -> int:
     from .recording import save_recording  # rerun's import takes 0.3 s: paid after the flight, not before
 
     try:
-        path = save_recording(trajectory, replays, target, description="\n".join(lines))
+        path = save_recording(trajectory, replays, target, description="\n".join(lines), params=params)
     except RecordingError as error:
         print(f"mjheli fly: {error}; no recording was written{_older(target)}", file=sys.stderr)
         return 1
@@ -334,7 +348,7 @@ def _scenarios(args: argparse.Namespace) -> int:
     designs = tuple(DESIGNS) if args.design == "all" else (args.design,)
     results = run_scenarios(
         cases=args.cases or tuple(SCENARIOS), plants=plants, designs=designs,
-        duration=args.duration, progress=ProgressBar(),
+        duration=args.duration, progress=ProgressBar(), params=args.params,
     )
     _print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
     return 0
@@ -364,8 +378,8 @@ def _campaign(args: argparse.Namespace) -> int:
         chosen = {} if args.design is None else {"designs": args.design}
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
-                            params=R50 if args.params is None else load_params(args.params), **chosen)
-    except (InputError, ParameterError) as error:
+                            params=args.params, **chosen)
+    except InputError as error:
         args.parser.error(str(error))
     try:
         client = _dask_client(args.scheduler) if args.scheduler else None

@@ -102,6 +102,7 @@ class Params:
     u_col_max: float  # rad
     u_ped_min: float  # N
     u_ped_max: float  # N
+    source: str = dataclasses.field(default="", compare=False)  # the file read, and what was changed since
 
     def __post_init__(self) -> None:
         for name in UNITS:
@@ -185,8 +186,20 @@ class Params:
         return vector
 
     def replace(self, **changes: float) -> Params:
-        """A copy with some fields changed, validated like any other parameter set."""
-        return dataclasses.replace(self, **changes)
+        """A copy with some fields changed, validated like any other parameter set; its `source`
+        says which fields no longer come from the file."""
+        source = f"{self.source}, {', '.join(changes)} changed" if self.source and changes else self.source
+        return dataclasses.replace(self, **changes, source=source)
+
+    @property
+    def label(self) -> str:
+        """What this helicopter is, for summaries and recordings: its file (and changes), or that
+        it was set in Python."""
+        return self.source or "parameters set in Python"
+
+    def fields(self) -> dict[str, float]:
+        """The parameter-file fields and their values (what the physics depends on)."""
+        return {name: getattr(self, name) for name in UNITS}
 
 
 # The layout of `Params.vector`: the file's fields, then the derived values the kernels use.
@@ -203,7 +216,7 @@ def load_params(path: str | Path) -> Params:
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
         raise ParameterError(f"{path}: cannot read parameter file: {error}") from error
     try:
-        return Params(**_entries(document))
+        return Params(**_entries(document), source=str(path))
     except ParameterError as error:
         raise ParameterError(f"{path}: {error}") from None
 

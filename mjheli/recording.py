@@ -350,6 +350,7 @@ def _markdown(flight: Trajectory, replays: list[str], stopped: dict[str, int], d
             "# mjheli flight",
             "",
             f"- plant: **{flight.plant}**, controller design: **{flight.design}**, {scenario}",
+            f"- helicopter: {params.label}",
             f"- {len(flight.time)} samples, {flight.time[0]:g} to {flight.time[-1]:g} s; {shown}",
             f"- 3D: MuJoCo's z-up world (x, -y, -z of NED), body FLU; arrows {thrust_scale:.3g} m/N (thrust), "
             + f"{tail_scale:.3g} m/N (tail rotor)",

@@ -135,6 +135,7 @@ def test_fly_custom_offsets(capsys):
         (["--offset", "phi=1", "--offset", "phi=2"], "phi is given more than once"),
         (["--case", "11"], "invalid choice: 11"),
         (["--case", "8", "--offset", "u=1"], "not allowed with argument"),
+        (["--params", "/nonexistent/heli.toml"], "/nonexistent/heli.toml: cannot read parameter file"),
     ],
 )
 def test_fly_rejects_bad_arguments(arguments, message, capsys):
@@ -144,6 +145,38 @@ def test_fly_rejects_bad_arguments(arguments, message, capsys):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert message in err and f"argument {arguments[0]}" in err, err
+
+
+@pytest.fixture
+def heavier(tmp_path):
+    """A copy of the report's file with the mass raised from 44.4 to 50 kg."""
+    text = (REPO / "models" / "r50.toml").read_text()
+    path = tmp_path / "heavier.toml"
+    path.write_text(re.sub(r"^m = \[[0-9.]+,", "m = [50.0,", text, count=1, flags=re.MULTILINE))
+    assert path.read_text() != text
+    return path
+
+
+def test_fly_flies_and_names_the_helicopter_of_params(heavier, tmp_path, capsys):
+    """`--params FILE`: the summary and the recording name the file, and the flight is that helicopter's."""
+    recording = tmp_path / "heavier.rrd"
+    assert cli.main(["fly", "--params", str(heavier), "--duration", "1", "--save", str(recording)]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[1] == f"  helicopter: {heavier}"
+    (text,) = read_columns(recording)[("/description", "TextDocument:text")][1]
+    assert f"- helicopter: {heavier}" in text[0]
+    assert cli.main(["fly", "--headless", "--duration", "1"]) == 0
+    default = capsys.readouterr().out
+    assert "helicopter: " in default and str(heavier) not in default
+    assert default.splitlines()[2:] != out.splitlines()[2:5]  # another aircraft, another flight
+
+
+def test_scenarios_fly_the_helicopter_of_params(heavier, capsys):
+    arguments = ["scenarios", "--cases", "10", "--duration", "1", "--plant", "reference", "--json"]
+    assert cli.main([*arguments, "--params", str(heavier)]) == 0
+    heavy = json.loads(capsys.readouterr().out)
+    assert cli.main(arguments) == 0
+    assert heavy[0]["peak_saturation"] != json.loads(capsys.readouterr().out)[0]["peak_saturation"]
 
 
 def test_scenarios_json_has_one_object_per_case_and_plant(capsys):

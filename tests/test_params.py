@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import mjheli
-from mjheli.params import UNITS
+from mjheli.params import MODEL_DIR, R50, UNITS, Params, load_params
 
 # docs/model.md section 2, computed from the table's own expressions (not from models/r50.toml):
 # parameters.m, mrflap.m's rate coefficient and Table 9.1.
@@ -63,9 +63,10 @@ PRINTED = {
 
 
 def test_every_field_has_a_unit_and_no_more():
-    """The field names of docs/model.md section 2, each with its unit."""
+    """The field names of docs/model.md section 2, each with its unit; besides them a Params holds
+    only where it came from."""
     assert set(UNITS) == set(EXPECTED)
-    assert {f.name for f in mjheli.Params.__dataclass_fields__.values()} == set(EXPECTED)
+    assert {f.name for f in mjheli.Params.__dataclass_fields__.values()} == {*EXPECTED, "source"}
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
@@ -282,3 +283,15 @@ def test_replace_validates():
     with pytest.raises(mjheli.ParameterError, match="'m'"):
         mjheli.R50.replace(m=-1.0)
     assert mjheli.R50.replace(m=2.0).m == 2.0
+
+
+def test_the_source_says_where_the_numbers_come_from(tmp_path):
+    path = tmp_path / "copy.toml"
+    path.write_text((MODEL_DIR / "r50.toml").read_text())
+    copy = load_params(path)
+    assert copy.source == str(path) and copy.label == str(path)
+    assert copy == R50  # the source is not a parameter
+    assert copy.replace(m=50.0, I_xx=2.0).source == f"{path}, m, I_xx changed"
+    assert copy.replace().source == str(path)
+    bare = Params(**copy.fields())
+    assert bare.source == "" and bare.label == "parameters set in Python" and bare == R50
