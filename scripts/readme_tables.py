@@ -8,7 +8,9 @@ about 40 s for all ten) and rewrites what lies between the lines `<!-- table-11-
 three minutes) and rewrites the block between `<!-- bench start -->` and `<!-- bench end -->`;
 with --campaign N it flies `mjheli campaign`'s default envelope with N flights and every design
 (about 30 s per 1,000 flights and design here), rewrites the block between `<!-- campaign start -->`
-and `<!-- campaign end -->` and writes the campaign's figures to docs/figures/.
+and `<!-- campaign end -->` and writes the campaign's figures to docs/figures/; with --flight-id
+it writes scripts/flight_id.py's comparison between `<!-- flight-id start -->` and
+`<!-- flight-id end -->`, and its Bode plots to docs/figures/.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -27,6 +29,7 @@ from mjheli.campaign_figures import write_figures
 from mjheli.campaign_report import CONFIDENCE, SEVERITY, summarise
 from mjheli.cli import duration_argument
 from mjheli.design import DESIGNS
+from mjheli.params import MODEL_DIR
 from mjheli.scenario_table import ScenarioResult, run_scenarios
 from mjheli.scenarios import SCENARIOS
 
@@ -34,6 +37,7 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 START, END = "<!-- table-11-5 start -->", "<!-- table-11-5 end -->"
 BENCH_START, BENCH_END = "<!-- bench start -->", "<!-- bench end -->"
 CAMPAIGN_START, CAMPAIGN_END = "<!-- campaign start -->", "<!-- campaign end -->"
+FLIGHT_ID_START, FLIGHT_ID_END = "<!-- flight-id start -->", "<!-- flight-id end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -124,11 +128,24 @@ def _rewrite(readme: Path, block: str, *markers: str) -> None:
     readme.write_text(replace_block(readme.read_text(), block, *markers))
 
 
+def flight_id_block(figures: Path = FIGURES) -> str:
+    """scripts/flight_id.py's comparison (as a code block) and its Bode plots, written to `figures`."""
+    spec = importlib.util.spec_from_file_location("flight_id", Path(__file__).with_name("flight_id.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.bode_figures(figures)
+    lines = module.report().replace(str(MODEL_DIR / "r50.toml"), "models/r50.toml").splitlines()
+    return "\n".join(["```", *lines, "```"])
+
+
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
-        campaign: int = 0) -> str:
+        campaign: int = 0, flight_id: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
-    it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's."""
+    it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
+    `flight_id`, the comparison with the identified R-50."""
     readme = Path(readme)
+    if flight_id:
+        _rewrite(readme, flight_id_block(), FLIGHT_ID_START, FLIGHT_ID_END)
     replace_block(readme.read_text(), "")  # the markers are there: check before the flights
     if bench:
         replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
@@ -156,10 +173,12 @@ def main(argv=None) -> None:
     parser.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
     parser.add_argument("--cases", type=int, nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS))
     parser.add_argument("--bench", action="store_true", help="also run scripts/bench.py and write its table")
+    parser.add_argument("--flight-id", action="store_true",
+                        help="also write scripts/flight_id.py's comparison and Bode plots")
     parser.add_argument("--campaign", type=int, default=0, metavar="N",
                         help="also fly the default campaign with N flights per design and write its table and figures")
     args = parser.parse_args(argv)
-    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign))
+    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id))
 
 
 if __name__ == "__main__":

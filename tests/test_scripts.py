@@ -121,3 +121,12 @@ def test_readme_campaign_block_is_the_summary_of_the_flown_campaign(tmp_path):
         assert line.startswith(f"| `{summary.design}` | 8 | {summary.recovery:.2%} |")
     assert "8 flights of 30 s per design" in block
     assert (tmp_path / "figures" / "time_to_hover.png").exists()
+
+
+def test_readme_flight_id_block_is_the_script_output(tmp_path):
+    tables = _load("readme_tables")
+    block = tables.flight_id_block(figures=tmp_path)
+    lines = block.splitlines()
+    assert lines[0] == lines[-1] == "```"
+    assert lines[1] == "identified R-50 (models/r50-flight-id) and mjheli (models/r50.toml)"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bode_pitch.png", "bode_roll.png"]
