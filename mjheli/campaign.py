@@ -35,9 +35,9 @@ from .design import DESIGNS, ControllerDesign, make_design
 from .envelope import SAMPLERS, Envelope, flight_params
 from .errors import InputError, RecordingError, ResultsError
 from .files import check_target, replace_whole
-from .flight import checked_duration
+from .flight import checked_duration, state_difference
 from .params import R50, Params
-from .state import INPUT_NAMES, STATE_NAMES
+from .state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
 from .trim import trim
 
 METADATA_KEY = b"mjheli.campaign"  # the campaign's description, in the Parquet schema metadata
@@ -155,8 +155,8 @@ def _reason(outcome: str, failed_at: float, final: np.ndarray) -> str:
     if outcome in ("diverged", "rotor", "singular"):
         return f"{REASONS[outcome]} at t = {failed_at:.2f} s"
     if outcome == "never":
-        speed = float(np.max(np.abs(final[3:6])))
-        angle = float(np.max(np.abs((final[6:9] + math.pi) % (2 * math.pi) - math.pi)))
+        off_hover = np.abs(state_difference(final, np.zeros(16)))  # Euler angles the short way round
+        speed, angle = float(off_hover[VELOCITY].max()), float(off_hover[EULER].max())
         return f"{REASONS[outcome]} (at the end: largest |body velocity| {speed:.2f} m/s, |Euler angle| {angle:.3f} rad)"
     return REASONS[outcome]
 

@@ -80,23 +80,29 @@ def _seconds(value: float) -> str:
     return "-" if math.isnan(value) else f"{value:.2f} s"
 
 
-def format_summary(summaries: list[DesignSummary]) -> str:
-    """The side-by-side table: design, recovery share with its interval, median and 95th-percentile
-    time to hover, the failures by kind, and the cross-check."""
-    header = ["design", "flights", "recovered", f"{CONFIDENCE:.0%} interval", "median", "95th pct", *SEVERITY, "mujoco agrees"]
+def summary_rows(summaries: list[DesignSummary]) -> list[list[str]]:
+    """The side-by-side table as cells, header first: design, recovery share with its interval,
+    median and 95th-percentile time to hover, the failures by kind, and the cross-check."""
+    header = ["design", "flights", "reach hover", f"{CONFIDENCE:.0%} interval", "median time", "95th percentile", *SEVERITY,
+              "MuJoCo agrees"]
     rows = [header]
     for s in summaries:
         rows.append([
             s.design, str(s.flights), f"{s.recovery:.2%}", f"{s.recovery_low:.2%} - {s.recovery_high:.2%}",
             _seconds(s.median_time_s), _seconds(s.p95_time_s), *(str(s.counts[name]) for name in SEVERITY),
-            f"{s.cross_check_agree}/{s.cross_checked}" if s.cross_checked else "-",
+            f"{s.cross_check_agree} of {s.cross_checked}" if s.cross_checked else "-",
         ])
-    return text_table(rows)
+    return rows
+
+
+def format_summary(summaries: list[DesignSummary]) -> str:
+    """`summary_rows` as aligned text."""
+    return text_table(summary_rows(summaries))
 
 
 def start_text(row: dict, digits: int = 3) -> str:
     """A row's start as offsets from trim of the sampled states, e.g. "u = 3.1, psi = -2.9"."""
-    return ", ".join(f"{key[6:]} = {row[key]:.{digits}g}" for key in row if key.startswith("start_"))
+    return ", ".join(f"{key.removeprefix('start_')} = {row[key]:.{digits}g}" for key in row if key.startswith("start_"))
 
 
 def format_worst(worst: pa.Table) -> str:

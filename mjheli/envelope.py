@@ -57,9 +57,7 @@ def parse_number(text: str) -> float:
 
     try:
         number = value(ast.parse(text, mode="eval").body)
-    except (SyntaxError, ZeroDivisionError) as error:
-        raise ValueError(f"cannot read {text!r} as a number: {error}") from None
-    except ValueError as error:
+    except (SyntaxError, ZeroDivisionError, ValueError) as error:
         raise ValueError(f"cannot read {text!r} as a number: {error}") from None
     if not math.isfinite(number):
         raise ValueError(f"{text!r} is not a finite number")

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ParameterError
-from .params import MODEL_DIR
+from .linear import PAPER_STATES, flapping_held_jacobian, linearise
+from .params import MODEL_DIR, R50, Params
 
 SOURCE = MODEL_DIR / "r50-flight-id" / "hover_model.csv"
 FOOT = 0.3048  # m
@@ -36,9 +37,6 @@ class IdentifiedModel:
     parameters: dict[str, float]
     A: np.ndarray  # (13, 13), states STATES
     B: np.ndarray  # (13, 4), inputs INPUTS
-
-    def index(self, name: str) -> int:
-        return STATES.index(name)
 
 
 def load_parameters(path: str | Path = SOURCE) -> dict[str, float]:
@@ -116,12 +114,9 @@ class Comparison:
     how: str
 
 
-def compare(params=None) -> list[Comparison]:
+def compare(params: Params | None = None) -> list[Comparison]:
     """The quantities of the flight-validation issue for the identified model and for mjheli's
     linearisation of `params` (default the report's R-50) about its hover trim."""
-    from .linear import PAPER_STATES, flapping_held_jacobian, linearise
-    from .params import R50
-
     params = R50 if params is None else params
     identified = identified_model()
     k = identified.parameters

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from mjheli.campaign import Campaign, run_campaign
 from mjheli.campaign_figures import write_figures
-from mjheli.campaign_report import CONFIDENCE, SEVERITY, summarise
+from mjheli.campaign_report import summarise, summary_rows
 from mjheli.cli import duration_argument
 from mjheli.design import DESIGNS
 from mjheli.params import MODEL_DIR
@@ -91,15 +91,10 @@ def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
 
 
 def campaign_table(table) -> str:
-    """The markdown table of a campaign's summary per design."""
-    lines = [f"| design | flights | reach hover | {CONFIDENCE:.0%} interval | median time | 95th percentile | "
-             + " | ".join(SEVERITY) + " | MuJoCo cross-check agrees |", "|---" * (7 + len(SEVERITY)) + "|"]
-    for s in summarise(table):
-        cells = [f"`{s.design}`", f"{s.flights}", f"{s.recovery:.2%}", f"{s.recovery_low:.2%} - {s.recovery_high:.2%}",
-                 f"{s.median_time_s:.2f} s", f"{s.p95_time_s:.2f} s", *(str(s.counts[name]) for name in SEVERITY),
-                 f"{s.cross_check_agree} of {s.cross_checked}"]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    """The markdown table of a campaign's summary per design (`summary_rows`)."""
+    header, *rows = summary_rows(summarise(table))
+    lines = ["| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
 
 
 def run_campaign_block(flights: int, out: Path, figures: Path = FIGURES) -> str:

@@ -3,6 +3,7 @@ interruption or a kill, and the refusals that keep results from being mixed or l
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -29,6 +30,11 @@ COLUMNS = (
     + [f"saturation_{n}" for n in INPUT_NAMES] + [f"final_{n}" for n in STATE_NAMES] + [f"initial_{n}" for n in STATE_NAMES]
     + ["mujoco_outcome", "mujoco_time_to_hover"]
 )
+
+
+def _interrupt(task):
+    """A fly_chunk that is interrupted (Ctrl-C) before it flies anything."""
+    raise KeyboardInterrupt
 
 
 @pytest.fixture(scope="module")
@@ -81,7 +87,7 @@ def test_the_cross_check_flies_the_chosen_share_again_on_mujoco(small):
 def test_chunking_does_not_change_a_bit(small, tmp_path):
     _, table = small
     for size in (5, 24):
-        other = run_campaign(Campaign(**{**_fields(SMALL), "chunk_size": size}), tmp_path / f"c{size}.parquet", progress=False)
+        other = run_campaign(dataclasses.replace(SMALL, chunk_size=size), tmp_path / f"c{size}.parquet", progress=False)
         assert other.replace_schema_metadata(None).equals(table.replace_schema_metadata(None))
 
 
@@ -95,10 +101,6 @@ def test_parameter_spreads_fly_the_scaled_aircraft_with_the_nominal_design(tmp_p
     assert [p.m for p in params] == list(R50.m * (1.0 + spreads))
     direct = fly_batch(starts, 2.0, spread.made_designs()[0], list(params))
     np.testing.assert_array_equal(np.column_stack([table[f"final_{n}"].to_numpy() for n in STATE_NAMES]), direct.final)
-
-
-def _fields(c: Campaign) -> dict:
-    return {name: getattr(c, name) for name in c.__dataclass_fields__}
 
 
 def test_an_interrupted_campaign_resumes_to_the_identical_file(small, tmp_path, monkeypatch):
@@ -131,10 +133,10 @@ def test_a_complete_file_of_the_same_campaign_is_not_flown_again(small, monkeypa
 
 def test_partial_results_of_another_campaign_are_refused_and_kept(tmp_path, monkeypatch):
     path = tmp_path / "mixed.parquet"
-    monkeypatch.setattr(campaign, "fly_chunk", lambda task: (_ for _ in ()).throw(KeyboardInterrupt))
+    monkeypatch.setattr(campaign, "fly_chunk", _interrupt)
     with pytest.raises(KeyboardInterrupt):
         run_campaign(SMALL, path, progress=False)
-    other = Campaign(**{**_fields(SMALL), "seed": 6, "duration": 4.0})
+    other = dataclasses.replace(SMALL, seed=6, duration=4.0)
     with pytest.raises(ResultsError, match=r"another campaign \(it differs in: duration, seed\).*delete the directory"):
         run_campaign(other, path, progress=False)
     assert (partial_directory(path) / "campaign.json").exists()
@@ -142,7 +144,7 @@ def test_partial_results_of_another_campaign_are_refused_and_kept(tmp_path, monk
 
 def test_an_unreadable_partial_chunk_is_named(tmp_path, monkeypatch):
     path = tmp_path / "broken.parquet"
-    monkeypatch.setattr(campaign, "fly_chunk", lambda task: (_ for _ in ()).throw(KeyboardInterrupt))
+    monkeypatch.setattr(campaign, "fly_chunk", _interrupt)
     with pytest.raises(KeyboardInterrupt):
         run_campaign(SMALL, path, progress=False)
     chunk = partial_directory(path) / "chunk-000001.parquet"
@@ -171,12 +173,12 @@ def test_an_unwritable_target_is_refused_before_flying(tmp_path, monkeypatch):
 )
 def test_bad_campaigns_are_refused(change, message):
     with pytest.raises(InputError, match=message):
-        Campaign(**{**_fields(SMALL), **change})
+        dataclasses.replace(SMALL, **change)
 
 
 def test_a_worker_with_other_software_is_refused(small):
     task = next(campaign._tasks(SMALL, set()))
-    other = campaign.ChunkTask(**{**task.__dict__, "software": {**task.software, "numba": "0.1"}})
+    other = dataclasses.replace(task, software={**task.software, "numba": "0.1"})
     with pytest.raises(ResultsError, match="install the same versions on every worker"):
         campaign.fly_chunk(other)
 
@@ -208,7 +210,7 @@ def test_another_file_at_the_target_is_replaced_only_by_the_complete_results(tmp
     path = tmp_path / "taken.parquet"
     path.write_text("someone else's notes")
     tiny = Campaign(flights=3, duration=0.2, cross_check=0.0)
-    monkeypatch.setattr(campaign, "fly_chunk", lambda task: (_ for _ in ()).throw(KeyboardInterrupt))
+    monkeypatch.setattr(campaign, "fly_chunk", _interrupt)
     with pytest.raises(KeyboardInterrupt):
         run_campaign(tiny, path, progress=False)
     assert path.read_text() == "someone else's notes"

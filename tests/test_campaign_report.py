@@ -58,7 +58,7 @@ def test_summaries_are_per_design_in_table_order_and_formatted():
     assert [s.design for s in summaries] == ["b", "a"]
     assert [s.recovery for s in summaries] == [1.0, 0.5]
     text = format_summary(summaries)
-    assert text.splitlines()[0].split()[:3] == ["design", "flights", "recovered"]
+    assert text.splitlines()[0].split()[:4] == ["design", "flights", "reach", "hover"]
     assert "100.00%" in text and "50.00%" in text and math.isnan(summarise(_table(["never"], [None]))[0].median_time_s)
 
 

@@ -115,10 +115,10 @@ def test_readme_campaign_block_is_the_summary_of_the_flown_campaign(tmp_path):
     from mjheli.campaign_report import summarise
 
     lines = block.splitlines()
-    assert lines[0].startswith("| design | flights | reach hover | 95% interval |")
+    assert lines[0].startswith("| design | flights | reach hover | 95% interval | median time |")
     assert lines[1].count("|---") == lines[0].count("|") - 1
     for line, summary in zip(lines[2:], summarise(pq.read_table(tmp_path / "c.parquet"))):
-        assert line.startswith(f"| `{summary.design}` | 8 | {summary.recovery:.2%} |")
+        assert line.startswith(f"| {summary.design} | 8 | {summary.recovery:.2%} |")
     assert "8 flights of 30 s per design" in block
     assert (tmp_path / "figures" / "time_to_hover.png").exists()
 
