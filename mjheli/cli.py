@@ -13,15 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import viewer
-from .compiled import KERNEL_CACHE, cache_is_cold
-from .conditions import FEET_20, Conditions, Servos, Turbulence, Wind
-from .controller import HoverController
-from .design import DESIGNS
-from .envelope import SAMPLERS, Envelope, load_envelope, parse_number
-from .errors import InputError, MjheliError, ParameterError, RecordingError, ViewerError
-from .files import check_target
-from .flight import (
+from mjheli.campaigns.envelope import SAMPLERS, Envelope, load_envelope, parse_number
+from mjheli.conditions.flight_conditions import FEET_20, Conditions, Servos, Turbulence, Wind
+from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
+from mjheli.conditions.turbulence import SEVERITY_W20
+from mjheli.control.controller import HoverController
+from mjheli.control.design import DESIGNS
+from mjheli.control.guidance import Waypoints, path_error
+from mjheli.errors import InputError, MjheliError, ParameterError, RecordingError, ViewerError
+from mjheli.flights.flight import (
     checked_duration,
     fly,
     initial_state,
@@ -30,15 +30,15 @@ from .flight import (
     saturation_share,
     time_to_hover,
 )
-from .guidance import Waypoints, path_error
-from .mission import controller_for, fly_mission
-from .params import R50, Params, load_params
-from .plants import PLANTS, make_plant
-from .scenario_table import format_table, run_scenarios
-from .scenarios import SCENARIOS
-from .sensors import PRESETS, SensorSpec, sensor_spec
-from .state import STATE_NAMES
-from .turbulence import SEVERITY_W20
+from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.flights.scenario_table import format_table, run_scenarios
+from mjheli.flights.scenarios import SCENARIOS
+from mjheli.physics.compiled import KERNEL_CACHE, cache_is_cold
+from mjheli.physics.params import R50, Params, load_params
+from mjheli.physics.state import STATE_NAMES
+from mjheli.plants.registry import PLANTS, make_plant
+from mjheli.recording import viewer
+from mjheli.recording.files import check_target
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
@@ -239,7 +239,7 @@ def _parser() -> argparse.ArgumentParser:
     fly.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                      help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
     real = fly.add_argument_group(
-        "real conditions", "wind, turbulence, sensors, servos and a position loop (mjheli.mission); none of them: the "
+        "real conditions", "wind, turbulence, sensors, servos and a position loop (mjheli.flights.mission); none of them: the "
         "report's still air, perfect sensors and instant actuators")
     real.add_argument("--wind", type=_vector, default=None, metavar="N,E,D",
                       help="steady wind [m/s, NED, the way the air moves] at --wind-height, e.g. --wind 5,0,0")
@@ -404,7 +404,7 @@ def _fly(args: argparse.Namespace) -> int:
     _print("\n".join(lines))  # before the file and any viewer, so that neither can keep it back
     if target is None:
         return 0
-    from .recording import save_recording  # rerun's import takes 0.3 s: paid after the flight, not before
+    from mjheli.recording.flight_recording import save_recording  # rerun's import takes 0.3 s: paid after the flight, not before
 
     try:
         path = save_recording(trajectory, replays, target, description="\n".join(lines), params=params)
@@ -502,8 +502,8 @@ def _dask_client(address: str):
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from .campaign import Campaign, partial_directory, run_campaign
-    from .campaign_report import format_summary, format_worst, record_worst, summarise, worst_flights
+    from mjheli.campaigns.campaign import Campaign, partial_directory, run_campaign
+    from mjheli.campaigns.report import format_summary, format_worst, record_worst, summarise, worst_flights
 
     try:
         chosen = {} if args.design is None else {"designs": args.design}
@@ -540,7 +540,7 @@ def _campaign(args: argparse.Namespace) -> int:
         if args.record_worst is not None:
             lines += record_worst(worst, campaign, args.record_worst)
     if args.figures is not None:
-        from .campaign_figures import write_figures
+        from mjheli.campaigns.figures import write_figures
 
         lines += ["", "figures:"] + [f"  {path}" for path in write_figures(table, args.figures)]
     _print("\n".join(lines))

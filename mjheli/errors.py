@@ -43,7 +43,7 @@ class EulerSingularityError(MjheliError, ValueError):
 
 
 class GroundError(MjheliError):
-    """A flight in real conditions (mjheli.mission) came down to the ground it starts above."""
+    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above."""
 
 
 class RotorConvergenceError(MjheliError, ArithmeticError):

@@ -36,12 +36,12 @@ import mujoco
 import numpy as np
 
 from mjheli import MujocoPlant, ReferenceModel, trim
-from mjheli.batch import fly_batch
-from mjheli.campaign import Campaign, run_campaign
+from mjheli.campaigns.campaign import Campaign, run_campaign
 from mjheli.cli import DEFAULT_CASE
-from mjheli.controller import HoverController
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
-from mjheli.recording import log_flight, new_stream, save_recording
+from mjheli.control.controller import HoverController
+from mjheli.flights.batch import fly_batch
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, replay
+from mjheli.recording.flight_recording import log_flight, new_stream, save_recording
 
 REPEATS = 5
 CASE = DEFAULT_CASE  # the `mjheli fly` default: every axis moves

@@ -12,12 +12,12 @@ import argparse
 from pathlib import Path
 
 from mjheli.cli import duration_argument
-from mjheli.controller import HoverController
-from mjheli.design import DESIGNS
+from mjheli.control.controller import HoverController
+from mjheli.control.design import DESIGNS
 from mjheli.errors import MjheliError
-from mjheli.flight import SCENARIOS, checked_duration, fly, initial_state, make_plant
-from mjheli.plants import PLANTS
-from mjheli.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
+from mjheli.flights.flight import SCENARIOS, checked_duration, fly, initial_state, make_plant
+from mjheli.physics.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
+from mjheli.plants.registry import PLANTS
 
 LINE_STYLES = ("-", "--", "-.", ":")  # one per design, in the order of DESIGNS
 PANELS = {  # file suffix -> (title, [(label, column getter)], unit)

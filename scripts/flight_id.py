@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.identified import INPUTS, STATES, compare, identified_model
-from mjheli.linear import linearise
-from mjheli.params import MODEL_DIR, Params, load_params
-from mjheli.state import INPUT_NAMES
+from mjheli.control.identified import INPUTS, STATES, compare, identified_model
+from mjheli.control.linear import linearise
+from mjheli.physics.params import MODEL_DIR, Params, load_params
+from mjheli.physics.state import INPUT_NAMES
 
 FREQUENCIES = np.logspace(-1, 2, 400)  # rad/s
 REFERENCE_FREQUENCY = 1.0  # rad/s, where the magnitude curves are put at 0 dB

@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.conditions import Conditions, Servos, Turbulence, Wind
-from mjheli.guidance import Waypoints, path_error
-from mjheli.mission import controller_for, fly_mission
-from mjheli.params import R50, load_params
-from mjheli.plant import MujocoPlant
-from mjheli.sensors import sensor_spec
-from mjheli.trim import trim
+from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
+from mjheli.conditions.sensors import sensor_spec
+from mjheli.control.guidance import Waypoints, path_error
+from mjheli.control.trim import trim
+from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.physics.params import R50, load_params
+from mjheli.plants.mujoco import MujocoPlant
 
 CONDITIONS = Conditions(wind=Wind(5.0, 0.0, 0.0), turbulence=Turbulence("moderate", seed=1), servos=Servos())
 GPS = ("rtk", "standalone")

@@ -2,7 +2,7 @@
 
     python scripts/readme_tables.py [--readme README.md] [--duration 30] [--cases 1 2 ...] [--bench] [--campaign N]
 
-Flies the cases with both designs on the MuJoCo plant (`mjheli.scenario_table.run_scenarios`,
+Flies the cases with both designs on the MuJoCo plant (`mjheli.flights.scenario_table.run_scenarios`,
 about 40 s for all ten) and rewrites what lies between the lines `<!-- table-11-5 start -->` and
 `<!-- table-11-5 end -->` of the README; with --bench it also runs scripts/bench.py's `run` (about
 three minutes) and rewrites the block between `<!-- bench start -->` and `<!-- bench end -->`;
@@ -27,14 +27,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from mjheli.campaign import Campaign, run_campaign
-from mjheli.campaign_figures import write_figures
-from mjheli.campaign_report import summarise, summary_rows
+from mjheli.campaigns.campaign import Campaign, run_campaign
+from mjheli.campaigns.figures import write_figures
+from mjheli.campaigns.report import summarise, summary_rows
 from mjheli.cli import duration_argument
-from mjheli.design import DESIGNS
-from mjheli.params import MODEL_DIR, load_params
-from mjheli.scenario_table import ScenarioResult, run_scenarios
-from mjheli.scenarios import SCENARIOS
+from mjheli.control.design import DESIGNS
+from mjheli.flights.scenario_table import ScenarioResult, run_scenarios
+from mjheli.flights.scenarios import SCENARIOS
+from mjheli.physics.params import MODEL_DIR, load_params
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 START, END = "<!-- table-11-5 start -->", "<!-- table-11-5 end -->"

@@ -8,8 +8,8 @@ import json
 import numpy as np
 
 import mjheli
-from mjheli import rotor
-from mjheli.compiled import JIT_DISABLED
+from mjheli.physics import rotor
+from mjheli.physics.compiled import JIT_DISABLED
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ import collections
 import numpy as np
 from rerun.chunk import RrdReader
 
-from mjheli.recording import TIMELINE
+from mjheli.recording.flight_recording import TIMELINE
 
 
 def read_columns(path) -> dict[tuple[str, str], tuple[np.ndarray | None, list]]:

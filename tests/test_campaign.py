@@ -17,16 +17,17 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
-from mjheli import R50, campaign, trim
-from mjheli.batch import fly_batch
-from mjheli.campaign import METADATA_KEY, Campaign, partial_directory, run_campaign
-from mjheli.envelope import Envelope
+from mjheli import R50, trim
+from mjheli.campaigns import campaign
+from mjheli.campaigns.campaign import METADATA_KEY, Campaign, partial_directory, run_campaign
+from mjheli.campaigns.envelope import Envelope
+from mjheli.conditions.sensors import sensor_spec
 from mjheli.errors import InputError, ResultsError
-from mjheli.flight import time_to_hover
-from mjheli.mission import controller_for, fly_mission
-from mjheli.plants import make_plant
-from mjheli.sensors import sensor_spec
-from mjheli.state import INPUT_NAMES, STATE_NAMES
+from mjheli.flights.batch import fly_batch
+from mjheli.flights.flight import time_to_hover
+from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.physics.state import INPUT_NAMES, STATE_NAMES
+from mjheli.plants.registry import make_plant
 
 SMALL = Campaign(flights=24, seed=5, designs=("derived", "paper"), duration=3.0, cross_check=0.25, chunk_size=8)
 COLUMNS = (
@@ -226,7 +227,7 @@ def test_another_file_at_the_target_is_replaced_only_by_the_complete_results(tmp
 def test_a_campaign_in_real_conditions_ranges_over_wind_and_seeds_each_flight(tmp_path):
     """Wind speed and direction as envelope dimensions, turbulence, sensors and servos for every
     flight with its own seeds: the columns say what each flight met, the seeds are reproducible,
-    and the flights are mjheli.mission's (a flight re-flown by hand gives the same outcome)."""
+    and the flights are mjheli.flights.mission's (a flight re-flown by hand gives the same outcome)."""
     envelope = Envelope(start={"u": (-2.0, 2.0)}, conditions={"wind_speed": (0.0, 6.0), "wind_direction": (-math.pi, math.pi)})
     campaign = Campaign(flights=4, seed=5, envelope=envelope, turbulence="light", sensors="rtk", servos=True,
                         duration=4.0, cross_check=0.0, chunk_size=2)

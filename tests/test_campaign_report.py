@@ -13,10 +13,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from mjheli import cli
-from mjheli.campaign import partial_directory
-from mjheli.campaign_figures import recovery_map, write_figures
-from mjheli.campaign_report import CONFIDENCE, format_summary, summarise, worst_flights
-from mjheli.design import DESIGNS
+from mjheli.campaigns.campaign import partial_directory
+from mjheli.campaigns.figures import recovery_map, write_figures
+from mjheli.campaigns.report import CONFIDENCE, format_summary, summarise, worst_flights
+from mjheli.control.design import DESIGNS
 
 
 def _table(outcomes, times, designs=None, mujoco=None, **columns):

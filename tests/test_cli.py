@@ -20,11 +20,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjheli import cli, flight, viewer
-from mjheli.controller import HoverController
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay
-from mjheli.frames import flip_yz
-from mjheli.state import POSITION, VELOCITY, U
+from mjheli import cli
+from mjheli.control.controller import HoverController
+from mjheli.flights import flight
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, replay
+from mjheli.physics.frames import flip_yz
+from mjheli.physics.state import POSITION, VELOCITY, U
+from mjheli.recording import viewer
 
 from rrd import read_columns, series
 

@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mjheli.plant
+import mjheli.plants.mujoco
 from mjheli import R50, MujocoPlant, ReferenceModel, trim
-from mjheli.batch import fly_batch
-from mjheli.controller import HoverController
+from mjheli.control.controller import HoverController
 from mjheli.errors import EulerSingularityError, InputError
-from mjheli.flight import SCENARIOS, fly, initial_state, saturation_share, time_to_hover
+from mjheli.flights.batch import fly_batch
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, saturation_share, time_to_hover
 
 PROBE = Path(__file__).with_name("kernel_probe.py")
 CASES = sorted(SCENARIOS)
@@ -195,7 +195,7 @@ def test_the_mujoco_batch_without_the_native_callback_flies_plant_by_plant(monke
     starts = ten_cases[[9, 9]].copy()
     starts[1, 5] = 1e4
     native_batch = fly_batch(starts, 2.0, plant="mujoco")
-    monkeypatch.setattr(mjheli.plant, "_native_installed", lambda: False)
+    monkeypatch.setattr(mjheli.plants.mujoco, "_native_installed", lambda: False)
     plain = fly_batch(starts, 2.0, plant="mujoco")
     assert plain.outcome[0] == native_batch.outcome[0] == "hover"
     assert plain.outcome[1] == "diverged" and plain.failed_at[1] == 0.0

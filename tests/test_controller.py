@@ -3,13 +3,12 @@
 import numpy as np
 import pytest
 
-import mjheli.design as design_module
+import mjheli.control.design as design_module
 from mjheli import R50, ReferenceModel, trim
-from mjheli.controller import HoverController
-from mjheli.design import DESIGNS, ControllerDesign, augmented_system, make_design, predictor_gain
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, saturation_share
-from mjheli.state import STATE_NAMES
-from mjheli.trajectory import MEASUREMENT_NAMES
+from mjheli.control.controller import HoverController
+from mjheli.control.design import DESIGNS, ControllerDesign, augmented_system, make_design, predictor_gain
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, saturation_share
+from mjheli.physics.state import MEASUREMENT_NAMES, STATE_NAMES
 
 MEASURED = [STATE_NAMES.index(name) for name in MEASUREMENT_NAMES]
 
@@ -141,8 +140,8 @@ def test_lq_kalman_and_zero_order_hold_are_python_controls():
     algorithms as python-control's dlqr, dlqe and sample_system, checked here to 1e-12."""
     import control
 
-    from mjheli.design import discrete_lqr
-    from mjheli.linear import zero_order_hold
+    from mjheli.control.design import discrete_lqr
+    from mjheli.control.linear import zero_order_hold
 
     spec = make_design("derived")
     model, plant = spec.model, spec.plant

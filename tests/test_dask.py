@@ -9,7 +9,7 @@ import time
 import pytest
 from distributed import Client, LocalCluster
 
-from mjheli.campaign import Campaign, partial_directory, run_campaign
+from mjheli.campaigns.campaign import Campaign, partial_directory, run_campaign
 
 CAMPAIGN = Campaign(flights=64, seed=2, designs=("derived", "paper"), duration=4.0, cross_check=0.05, chunk_size=4)
 

@@ -9,9 +9,9 @@ import pytest
 from scipy.stats import qmc
 
 from mjheli import R50, trim
-from mjheli.envelope import DEFAULT_START_RANGES, Envelope, flight_params, load_envelope, parse_number
+from mjheli.campaigns.envelope import DEFAULT_START_RANGES, Envelope, flight_params, load_envelope, parse_number
 from mjheli.errors import InputError
-from mjheli.state import STATE_NAMES
+from mjheli.physics.state import STATE_NAMES
 
 
 def test_default_envelope_is_the_one_table_11_5_spans():

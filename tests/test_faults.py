@@ -18,7 +18,7 @@ import pytest
 
 import mjheli
 from mjheli import R50, MujocoPlant, ReferenceModel, trim
-from mjheli.controller import HoverController
+from mjheli.control.controller import HoverController
 from mjheli.errors import (
     DivergenceError,
     EulerSingularityError,
@@ -29,10 +29,10 @@ from mjheli.errors import (
     ReplayDivergedError,
     TrimError,
 )
-from mjheli.flight import SCENARIOS, fly, initial_state, replay
-from mjheli.plant import SCENE
-from mjheli.reference import MAX_EULER_TURN_PER_STEP
-from mjheli.state import INPUT_NAMES, N_STATES, THETA, VELOCITY, P, Q
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, replay
+from mjheli.physics.state import INPUT_NAMES, N_STATES, THETA, VELOCITY, P, Q
+from mjheli.plants.mujoco import SCENE
+from mjheli.plants.reference import MAX_EULER_TURN_PER_STEP
 
 HOVER = trim()
 PLANTS = (MujocoPlant, ReferenceModel)

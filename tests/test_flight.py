@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from mjheli.controller import HoverController
+from mjheli.control.controller import HoverController
 from mjheli.errors import ReplayDivergedError
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant, replay, time_to_hover
-from mjheli.plants import PLANTS, Plant
-from mjheli.scenario_table import ScenarioResult, format_table, run_scenarios
-from mjheli.state import N_STATES, PSI, STATE_NAMES, U
-from mjheli.trajectory import Trajectory
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, replay, time_to_hover
+from mjheli.flights.scenario_table import ScenarioResult, format_table, run_scenarios
+from mjheli.flights.trajectory import Trajectory
+from mjheli.physics.state import N_STATES, PSI, STATE_NAMES, U
+from mjheli.plants.registry import PLANTS, Plant
 
 
 @pytest.fixture(scope="module")

@@ -9,16 +9,16 @@ import numpy as np
 import pytest
 
 import mjheli
-from mjheli import rotor
+from mjheli.control.identified import STATES as IDENTIFIED_STATES
+from mjheli.control.identified import compare, identified_model, rotor_fuselage_modes
+from mjheli.control.linear import linear_states, linearise
+from mjheli.control.trim import trim
 from mjheli.errors import ParameterError
-from mjheli.identified import STATES as IDENTIFIED_STATES
-from mjheli.identified import compare, identified_model, rotor_fuselage_modes
-from mjheli.linear import linear_states, linearise
-from mjheli.params import MODEL_DIR, R50, load_params
-from mjheli.reference import ReferenceModel
-from mjheli.scenario_table import run_scenarios
-from mjheli.state import EULER, N_STATES, RATES, ROTOR_STATES, STATE_NAMES, VELOCITY
-from mjheli.trim import trim
+from mjheli.flights.scenario_table import run_scenarios
+from mjheli.physics import rotor
+from mjheli.physics.params import MODEL_DIR, R50, load_params
+from mjheli.physics.state import EULER, N_STATES, RATES, ROTOR_STATES, STATE_NAMES, VELOCITY
+from mjheli.plants.reference import ReferenceModel
 
 FLIGHT = load_params(MODEL_DIR / "r50-flight.toml")
 FIRST_ORDER = R50.replace(flapping="first-order", flap_rate_gain=None)  # the report's aircraft, section 15.1 only

@@ -7,12 +7,12 @@ import pytest
 from scipy.stats import qmc
 
 from mjheli import R50, trim
-from mjheli.batch import fly_batch
-from mjheli.closed_loop import MEASURED
-from mjheli.controller import HoverController
-from mjheli.design import GOVERNED_FEEDBACK_LIMITS, GOVERNED_INTEGRAL_LIMITS, make_design
-from mjheli.flight import SCENARIOS, initial_state
-from mjheli.trajectory import MEASUREMENT_NAMES
+from mjheli.control.controller import HoverController
+from mjheli.control.design import GOVERNED_FEEDBACK_LIMITS, GOVERNED_INTEGRAL_LIMITS, make_design
+from mjheli.flights.batch import fly_batch
+from mjheli.flights.closed_loop import MEASURED
+from mjheli.flights.flight import SCENARIOS, initial_state
+from mjheli.physics.state import MEASUREMENT_NAMES
 
 # The default envelope: offsets from the hover trim of u, v, w, phi, theta, psi, p, q, r.
 ENVELOPE_LOW = np.array([-14.0, -8.0, -10.0, -1.2, -1.2, -np.pi, -1.0, -1.0, -1.0])

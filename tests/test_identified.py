@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mjheli.control.identified import FOOT, INPUTS, STATES, compare, identified_model, load_parameters, quasi_static
 from mjheli.errors import ParameterError
-from mjheli.identified import FOOT, INPUTS, STATES, compare, identified_model, load_parameters, quasi_static
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "flight_id.py"
 

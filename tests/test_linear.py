@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from mjheli import ReferenceModel, trim
-from mjheli.linear import (
+from mjheli.control.linear import (
     DERIVED_STATES,
     PAPER_STATES,
     discretise,
@@ -12,7 +12,7 @@ from mjheli.linear import (
     linearise,
     paper_model,
 )
-from mjheli.state import INPUT_NAMES, N_STATES, U_COL, U_PED, V
+from mjheli.physics.state import INPUT_NAMES, N_STATES, U_COL, U_PED, V
 
 RIGID = PAPER_STATES[:9]
 

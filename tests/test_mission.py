@@ -1,4 +1,4 @@
-"""Flights in real conditions (mjheli.conditions, mjheli.guidance, mjheli.mission): wind in both
+"""Flights in real conditions (mjheli.conditions.flight_conditions, mjheli.control.guidance, mjheli.flights.mission): wind in both
 plants, servos, the position loop, and the judged position-hold and square flights."""
 
 from __future__ import annotations
@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 
 from mjheli import MujocoPlant, ReferenceModel, trim
-from mjheli.conditions import FEET_20, Conditions, ServoBank, Servos, Turbulence, Wind, wind_history
-from mjheli.controller import SAMPLE_TIME, HoverController
+from mjheli.conditions.flight_conditions import FEET_20, Conditions, ServoBank, Servos, Turbulence, Wind, wind_history
+from mjheli.conditions.sensors import sensor_spec
+from mjheli.control.controller import SAMPLE_TIME, HoverController
+from mjheli.control.guidance import Guidance, Waypoints, path_error
 from mjheli.errors import InputError
-from mjheli.flight import fly, initial_state, replay
-from mjheli.frames import body_to_earth, rotate
-from mjheli.guidance import Guidance, Waypoints, path_error
-from mjheli.mission import controller_for, fly_mission
-from mjheli.params import R50
-from mjheli.scenarios import SCENARIOS
-from mjheli.sensors import sensor_spec
-from mjheli.state import EULER, POSITION, RATES, ROTOR_STATES, VELOCITY, WIND_SIZE
+from mjheli.flights.flight import fly, initial_state, replay
+from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.flights.scenarios import SCENARIOS
+from mjheli.physics.frames import body_to_earth, rotate
+from mjheli.physics.params import R50
+from mjheli.physics.state import EULER, POSITION, RATES, ROTOR_STATES, VELOCITY, WIND_SIZE
 
 HOVER = trim()
 

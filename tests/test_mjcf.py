@@ -13,9 +13,9 @@ import pytest
 
 import mjheli
 from mjheli import R50, trim
-from mjheli.params import MODEL_DIR
-from mjheli.plant import MujocoPlant
-from mjheli.state import INPUT_NAMES, N_ROTOR_STATES, ROTOR_STATES, STATE_NAMES
+from mjheli.physics.params import MODEL_DIR
+from mjheli.physics.state import INPUT_NAMES, N_ROTOR_STATES, ROTOR_STATES, STATE_NAMES
+from mjheli.plants.mujoco import MujocoPlant
 
 AIRCRAFT = MODEL_DIR / "r50.xml"
 SCENE = MODEL_DIR / "scene.xml"
@@ -104,7 +104,7 @@ def test_hover_keyframe_holds_the_trim():
 
 def test_rotor_states_are_the_integrator_activations_after_the_pilot_inputs():
     """ctrl = the four pilot inputs, then the derivatives of the rotor states; act = those states,
-    named and ordered as mjheli.state.ROTOR_STATES."""
+    named and ordered as mjheli.physics.state.ROTOR_STATES."""
     model = MujocoPlant().model
     names = [model.actuator(i).name for i in range(model.nu)]
     assert names == [*INPUT_NAMES, *STATE_NAMES[ROTOR_STATES]]

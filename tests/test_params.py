@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import mjheli
-from mjheli.params import MODEL_DIR, OPTIONAL_FIELDS, OPTIONS, R50, REPORT_FIELDS, UNITS, Params, load_params
+from mjheli.physics.params import MODEL_DIR, OPTIONAL_FIELDS, OPTIONS, R50, REPORT_FIELDS, UNITS, Params, load_params
 
 # docs/model.md section 2, computed from the table's own expressions (not from models/r50.toml):
 # parameters.m, mrflap.m's rate coefficient and Table 9.1.

@@ -9,13 +9,13 @@ import mujoco
 import numpy as np
 import pytest
 
-import mjheli.plant
+import mjheli.plants.mujoco
 from mjheli import R50, ReferenceModel, trim
 from mjheli.errors import DivergenceError, EulerSingularityError, NonFiniteError
-from mjheli.frames import body_to_earth, flip_yz, rotate
-from mjheli.helicopter import rotor_step
-from mjheli.plant import BODY, ROTOR_STATE_RATES, MujocoPlant
-from mjheli.state import CONTROL_ROTOR, EULER, N_STATES, RATES, ROTOR_STATES, THETA, VELOCITY
+from mjheli.physics.frames import body_to_earth, flip_yz, rotate
+from mjheli.physics.helicopter import rotor_step
+from mjheli.physics.state import CONTROL_ROTOR, EULER, N_STATES, RATES, ROTOR_STATES, THETA, VELOCITY
+from mjheli.plants.mujoco import BODY, ROTOR_STATE_RATES, MujocoPlant
 
 from nasa import read_rates as read_nasa_rates
 
@@ -226,8 +226,8 @@ def test_exception_in_the_python_callback_surfaces_from_step_and_uninstalls(monk
     def broken(*args):
         raise ArithmeticError("rotor failed")
 
-    monkeypatch.setattr(mjheli.plant, "_native_installed", lambda: False)  # the Python callback's path
-    monkeypatch.setattr(mjheli.plant, "mujoco_stage", broken)
+    monkeypatch.setattr(mjheli.plants.mujoco, "_native_installed", lambda: False)  # the Python callback's path
+    monkeypatch.setattr(mjheli.plants.mujoco, "mujoco_stage", broken)
     before = mujoco.get_mjcb_control()
     plant = MujocoPlant()
     with pytest.raises(ArithmeticError, match="rotor failed"):
@@ -269,10 +269,10 @@ def test_several_plants_in_one_process_and_a_foreign_callback():
 def test_a_failed_start_up_check_falls_back_to_the_python_callback_with_one_warning(monkeypatch):
     """If the native callback's start-up check fails (here: the offsets check), plants say so
     once and fly on the Python callback, with the same results."""
-    from mjheli import native
+    from mjheli.plants import native
 
     monkeypatch.setattr(native, "_state", {})  # a fresh process: nothing compiled, nothing checked
-    monkeypatch.setattr(mjheli.plant, "_checked", [])
+    monkeypatch.setattr(mjheli.plants.mujoco, "_checked", [])
 
     def wrong_layout(model, data):
         raise AssertionError("mjData.qvel is not at byte 0")
@@ -319,3 +319,4 @@ def test_a_python_callback_plant_and_native_plants_in_other_threads_step_togethe
     assert not errors
     np.testing.assert_array_equal(results[0], expected)
     np.testing.assert_array_equal(python_plant.state, expected)
+

@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import mjheli
-from mjheli import frames
-from mjheli.state import N_STATES
+from mjheli.physics import frames
+from mjheli.physics.state import N_STATES
 
 MODEL = mjheli.ReferenceModel()
 
@@ -57,7 +57,7 @@ def test_derivatives_finite_over_envelope(state, u):
     """Section 3 + rotor: all derivatives are finite anywhere in the flight envelope."""
     d = MODEL.derivatives(state, u)
     assert d.shape == (N_STATES,)
-    assert np.all(np.isfinite(d)), dict(zip(mjheli.state.STATE_NAMES, d))
+    assert np.all(np.isfinite(d)), dict(zip(mjheli.physics.state.STATE_NAMES, d))
 
 
 @given(angles=eulers)

@@ -7,10 +7,10 @@ import pytest
 from rerun.chunk import RrdReader
 
 from mjheli import R50, ReferenceModel, trim
-from mjheli.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
-from mjheli.recording import blueprint, log_flight, new_stream, save_recording
-from mjheli.state import EULER, INPUT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
-from mjheli.trajectory import MEASUREMENT_NAMES, Trajectory
+from mjheli.flights.trajectory import Trajectory
+from mjheli.physics.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
+from mjheli.physics.state import EULER, INPUT_NAMES, MEASUREMENT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
+from mjheli.recording.flight_recording import blueprint, log_flight, new_stream, save_recording
 
 from rrd import read_columns, series
 

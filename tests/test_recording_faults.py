@@ -23,11 +23,13 @@ from pathlib import Path
 import pytest
 from rerun.chunk import RrdReader
 
-from mjheli import cli, recording, viewer
-from mjheli.controller import HoverController
+from mjheli import cli
+from mjheli.control.controller import HoverController
 from mjheli.errors import RecordingError, ViewerError
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant
-from mjheli.recording import save_recording
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant
+from mjheli.recording import flight_recording as recording
+from mjheli.recording import viewer
+from mjheli.recording.flight_recording import save_recording
 
 REPO = Path(__file__).resolve().parents[1]
 CHILD_ENV = {**os.environ, "PYTHONPATH": str(REPO)}  # children import this checkout's mjheli
@@ -171,9 +173,9 @@ KILLED_WRITER = """
 import os, sys, time
 import rerun as rr
 from mjheli.cli import DEFAULT_CASE
-from mjheli.controller import HoverController
-from mjheli.flight import SCENARIOS, fly, initial_state, make_plant
-from mjheli.recording import save_recording
+from mjheli.control.controller import HoverController
+from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant
+from mjheli.recording.flight_recording import save_recording
 
 def stop_here():
     print("ready", flush=True)

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 import mjheli
-from mjheli import rotor
 from mjheli.errors import EulerSingularityError, NonFiniteError
-from mjheli.frames import body_to_earth
-from mjheli.state import (
+from mjheli.physics import rotor
+from mjheli.physics.frames import body_to_earth
+from mjheli.physics.state import (
     BETA_CR1C,
     BETA_CR1S,
     INPUT_NAMES,

@@ -14,7 +14,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 import mjheli
-from mjheli import rotor
+from mjheli.physics import rotor
 
 pytestmark = pytest.mark.agreement  # equation checks: run compiled and with NUMBA_DISABLE_JIT=1
 

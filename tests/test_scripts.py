@@ -112,7 +112,7 @@ def test_readme_campaign_block_is_the_summary_of_the_flown_campaign(tmp_path):
     block = tables.run_campaign_block(8, tmp_path / "c.parquet", figures=tmp_path / "figures")
     import pyarrow.parquet as pq
 
-    from mjheli.campaign_report import summarise
+    from mjheli.campaigns.report import summarise
 
     lines = block.splitlines()
     assert lines[0].startswith("| design | flights | reach hover | 95% interval | median time |")

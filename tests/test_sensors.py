@@ -1,4 +1,4 @@
-"""The sensors (mjheli.sensors): the ideal set reads the truth, the noise, bias and random walk have
+"""The sensors (mjheli.conditions.sensors): the ideal set reads the truth, the noise, bias and random walk have
 the statistics their figures say, the GPS keeps its rate and latency, and the files are checked.
 
 Statistical checks are seeded, so they are deterministic; each tolerance is stated against the
@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mjheli.conditions.sensors import PRESETS, SENSOR_UNITS, Sensors, SensorSpec, load_sensors, sensor_spec
 from mjheli.errors import InputError, NonFiniteError, ParameterError
-from mjheli.params import MODEL_DIR
-from mjheli.sensors import PRESETS, SENSOR_UNITS, Sensors, SensorSpec, load_sensors, sensor_spec
+from mjheli.physics.params import MODEL_DIR
 
 DT = 0.02
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mjheli
-from mjheli.state import PHI, POSITION, PSI, THETA, U_COL, U_LAT, U_LONG, U_PED
+from mjheli.physics.state import PHI, POSITION, PSI, THETA, U_COL, U_LAT, U_LONG, U_PED
 
 P = mjheli.R50
 
@@ -53,7 +53,7 @@ def test_trim_roll_from_tail_force_and_weight(hover):
 def test_trim_thrust_balances_weight(hover):
     """The trimmed thrust is m g cos(phi), from the collective via section 4's thrust model."""
     phi, thrust = expected_roll(P)
-    T, _ = mjheli.rotor.thrust_inflow(P, u=0, v=0, w=0, beta_1s=0, beta_1c=0, theta_0=hover.inputs[U_COL])
+    T, _ = mjheli.physics.rotor.thrust_inflow(P, u=0, v=0, w=0, beta_1s=0, beta_1c=0, theta_0=hover.inputs[U_COL])
     assert pytest.approx(thrust, abs=1e-6) == T
     # T = m g needs 0.1026029 rad (section 4): the trim sits below it by m g (1 - cos phi) / 5645
     assert hover.inputs[U_COL] == pytest.approx(0.1026029 - P.m * P.g * (1 - math.cos(phi)) / 5645, abs=1e-7)

@@ -1,4 +1,4 @@
-"""Dryden turbulence (mjheli.turbulence): the low-altitude intensities and scale lengths, the
+"""Dryden turbulence (mjheli.conditions.turbulence): the low-altitude intensities and scale lengths, the
 forming filters against the handbook's closed forms, long seeded series against their spectra,
 the rotational gusts as filtered velocity gusts, reproducibility and the refusals."""
 
@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize, signal
 
+from mjheli.conditions.turbulence import SEVERITY_W20, Dryden, w20_of
 from mjheli.errors import InputError
-from mjheli.turbulence import SEVERITY_W20, Dryden, w20_of
 
 KT = 0.514444  # m/s
 MODERATE = 30 * KT

@@ -1,0 +1,146 @@
+"""What a campaign's table says: recovery per design with its confidence interval, times to
+hover, the MuJoCo cross-check, and the worst flights (as text, and as rerun recordings).
+
+Works on the Parquet table alone (`pyarrow.parquet.read_table(path)`), so a file written on
+another machine or by an older run is summarised the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+from scipy.stats import binomtest
+
+from mjheli.flights.batch import REASONS
+from mjheli.flights.scenario_table import text_table
+
+SEVERITY = ("diverged", "rotor", "singular", "never")  # worst first; then the slowest recoveries
+CONFIDENCE = 0.95
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignSummary:
+    """One design's flights in a campaign."""
+
+    design: str
+    flights: int
+    counts: dict[str, int]  # outcome -> flights
+    recovery: float  # share of flights that reached hover
+    recovery_low: float  # Clopper-Pearson interval of `recovery` at CONFIDENCE
+    recovery_high: float
+    median_time_s: float  # of the flights that reached hover; NaN if none did
+    p95_time_s: float
+    cross_checked: int  # flights flown again on the MuJoCo plant
+    cross_check_agree: int  # ... whose outcome there was the same
+
+
+def summarise(table: pa.Table) -> list[DesignSummary]:
+    """One summary per design, in the order the designs appear in the table."""
+    designs = np.array(table["design"].to_pylist())
+    outcomes = np.array(table["outcome"].to_pylist())
+    times = table["time_to_hover"].to_numpy(zero_copy_only=False)
+    mujoco = np.array(table["mujoco_outcome"].to_pylist(), dtype=object)
+    summaries = []
+    for design in dict.fromkeys(designs.tolist()):
+        mine = designs == design
+        flights = int(mine.sum())
+        recovered = int((outcomes[mine] == "hover").sum())
+        interval = binomtest(recovered, flights).proportion_ci(CONFIDENCE, method="exact")
+        hover_times = times[mine & (outcomes == "hover")]
+        checked = mine & (mujoco != None)  # noqa: E711 (element-wise on an object array)
+        summaries.append(DesignSummary(
+            design=design, flights=flights,
+            counts={name: int((outcomes[mine] == name).sum()) for name in REASONS},
+            recovery=recovered / flights, recovery_low=float(interval.low), recovery_high=float(interval.high),
+            median_time_s=float(np.median(hover_times)) if len(hover_times) else math.nan,
+            p95_time_s=float(np.percentile(hover_times, 95)) if len(hover_times) else math.nan,
+            cross_checked=int(checked.sum()), cross_check_agree=int((mujoco[checked] == outcomes[checked]).sum()),
+        ))
+    return summaries
+
+
+def worst_flights(table: pa.Table, count: int = 5, design: str | None = None) -> pa.Table:
+    """The `count` worst rows (of one design, or all): failures by SEVERITY, then the slowest to
+    hover; ties by flight number."""
+    if design is not None:
+        table = table.filter(pc.equal(table["design"], design))
+    outcomes = table["outcome"].to_pylist()
+    rank = np.array([SEVERITY.index(o) if o in SEVERITY else len(SEVERITY) for o in outcomes])
+    times = np.nan_to_num(table["time_to_hover"].to_numpy(zero_copy_only=False), nan=0.0)
+    order = np.lexsort((table["flight"].to_numpy(), -times, rank))
+    return table.take(pa.array(order[:count]))
+
+
+def _seconds(value: float) -> str:
+    return "-" if math.isnan(value) else f"{value:.2f} s"
+
+
+def summary_rows(summaries: list[DesignSummary]) -> list[list[str]]:
+    """The side-by-side table as cells, header first: design, recovery share with its interval,
+    median and 95th-percentile time to hover, the failures by kind, and the cross-check."""
+    header = ["design", "flights", "reach hover", f"{CONFIDENCE:.0%} interval", "median time", "95th percentile", *SEVERITY,
+              "MuJoCo agrees"]
+    rows = [header]
+    for s in summaries:
+        rows.append([
+            s.design, str(s.flights), f"{s.recovery:.2%}", f"{s.recovery_low:.2%} - {s.recovery_high:.2%}",
+            _seconds(s.median_time_s), _seconds(s.p95_time_s), *(str(s.counts[name]) for name in SEVERITY),
+            f"{s.cross_check_agree} of {s.cross_checked}" if s.cross_checked else "-",
+        ])
+    return rows
+
+
+def format_summary(summaries: list[DesignSummary]) -> str:
+    """`summary_rows` as aligned text."""
+    return text_table(summary_rows(summaries))
+
+
+def start_text(row: dict, digits: int = 3) -> str:
+    """A row's start as offsets from trim of the sampled states, e.g. "u = 3.1, psi = -2.9"."""
+    return ", ".join(f"{key.removeprefix('start_')} = {row[key]:.{digits}g}" for key in row if key.startswith("start_"))
+
+
+def format_worst(worst: pa.Table) -> str:
+    lines = []
+    for row in worst.to_pylist():
+        time = "" if row["time_to_hover"] is None else f" ({row['time_to_hover']:.2f} s to hover)"
+        lines.append(f"  flight {row['flight']} ({row['design']}): {row['outcome']}{time}: {row['reason']}\n"
+                     f"    from {start_text(row)}")
+    return "\n".join(lines)
+
+
+def record_worst(worst: pa.Table, campaign, directory: str | Path) -> list[str]:
+    """Fly each worst flight of `campaign` (a `mjheli.campaigns.campaign.Campaign`) again on the MuJoCo
+    plant closed loop, replay its inputs on the other plants (as `mjheli fly` does) and save one
+    rerun recording per flight in `directory`. Returns a line per flight: the file, or why none
+    was written."""
+    from mjheli.control.controller import HoverController
+    from mjheli.errors import MjheliError
+    from mjheli.flights.flight import fly, replays_on_other_plants
+    from mjheli.plants.registry import make_plant
+    from mjheli.recording.flight_recording import save_recording
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    _, starts, params = campaign.flights_to_fly()
+    designs = {design.name: design for design in campaign.made_designs()}
+    lines = []
+    for row in worst.to_pylist():
+        flight, design = row["flight"], row["design"]
+        path = directory / f"flight-{flight}-{design}.rrd"
+        description = f"campaign flight {flight}, {design} design: {row['outcome']} on the reference model: {row['reason']}"
+        try:
+            trajectory = fly(make_plant("mujoco", params[flight]), HoverController(designs[design]), starts[flight],
+                             campaign.duration)
+            replays, notes = replays_on_other_plants(trajectory, params[flight])
+            save_recording(trajectory, replays, path, description="\n".join([description, *notes]), params=params[flight])
+        except MjheliError as error:
+            lines.append(f"  flight {flight} ({design}): not recorded: {str(error).splitlines()[0]}")
+        else:
+            lines.append(f"  flight {flight} ({design}): {path}")
+    return lines

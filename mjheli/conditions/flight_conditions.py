@@ -1,0 +1,187 @@
+"""Real conditions for a flight: steady wind with height, Dryden turbulence, and servos.
+
+The report flies in still air with instant actuators. These are the options that change that,
+each off unless asked for (`Conditions()` is the report's still air and ideal servos):
+
+- `Wind`: a steady NED wind at a reference height, varying with height by a power law
+  ``W(h) = W_ref (h / h_ref)^alpha`` (alpha = 0: the same at every height);
+- `Turbulence`: Dryden turbulence (`mjheli.conditions.turbulence`, MIL-F-8785C low altitude) at the flight's
+  height, its intensity from a severity (light, moderate, severe) or from the wind's own speed at
+  20 ft, along the mean wind, with the rotational components;
+- `Servos`: each input reaches the plant through a first-order lag (or a second-order servo)
+  with a rate limit, inside the Table 9.1 range.
+
+`wind_history` turns wind and turbulence into the air's motion at every controller sample
+(`mjheli.physics.state.WIND_NAMES`), which the flight loop (`mjheli.flights.mission`) hands to the plant: both
+plants then fly the identical wind history. The rigid body moves over the earth; the rotors and
+the airframe feel the air (docs/model.md section 16).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from mjheli.conditions.turbulence import Dryden, w20_of
+from mjheli.errors import InputError
+from mjheli.physics.state import WIND_SIZE
+
+FEET_20 = 6.096  # m, the height at which MIL-F-8785C states the wind that sets the intensity
+MIN_TURBULENCE_AIRSPEED = 1.0  # m/s: frozen turbulence needs the air to move past the aircraft
+
+
+def _finite(value, what: str, *, positive: bool = False, non_negative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
+        raise InputError(f"{what} must be a finite number, got {value!r}")
+    if positive and value <= 0.0:
+        raise InputError(f"{what} must be positive, got {value!r}")
+    if non_negative and value < 0.0:
+        raise InputError(f"{what} must not be negative, got {value!r}")
+    return float(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Wind:
+    """Steady wind: the air's NED velocity [m/s] at `reference_height` [m] above the ground (the
+    direction it blows towards: north = 5 is a wind from the south), scaled with height h by
+    (h / reference_height)^shear_exponent (1/7 is the classic open-country profile)."""
+
+    north: float = 0.0
+    east: float = 0.0
+    down: float = 0.0
+    reference_height: float = FEET_20
+    shear_exponent: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("north", "east", "down"):
+            object.__setattr__(self, name, _finite(getattr(self, name), f"wind {name}"))
+        object.__setattr__(self, "reference_height", _finite(self.reference_height, "wind reference_height", positive=True))
+        object.__setattr__(self, "shear_exponent", _finite(self.shear_exponent, "wind shear_exponent", non_negative=True))
+
+    def at(self, height: float) -> np.ndarray:
+        """The wind [m/s, NED] at `height` [m] above the ground (> 0 where the wind varies with height)."""
+        if self.shear_exponent == 0.0:
+            return np.array([self.north, self.east, self.down])
+        if not height > 0.0:
+            raise InputError(f"the helicopter is at {height:.3g} m, at or below the ground: the wind profile needs h > 0")
+        scale = (height / self.reference_height) ** self.shear_exponent
+        return scale * np.array([self.north, self.east, self.down])
+
+    @property
+    def azimuth(self) -> float:
+        """Direction the horizontal wind blows towards [rad from north, clockwise]; 0 in calm air."""
+        return math.atan2(self.east, self.north)
+
+
+@dataclasses.dataclass(frozen=True)
+class Turbulence:
+    """Dryden turbulence. `severity` ("light", "moderate", "severe") sets the wind at 20 ft that
+    MIL-F-8785C takes for the intensity (15, 30, 45 kt); None takes the steady wind's own speed at
+    20 ft. `seed` seeds the white noise, so a flight's gusts are reproducible."""
+
+    severity: str | None = "moderate"
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.severity is not None:
+            w20_of(self.severity)  # refuses an unknown name
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise InputError(f"turbulence seed must be a whole number >= 0, got {self.seed!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Servos:
+    """Each input's servo: a first-order lag of `time_constant` [s], or with `natural_frequency`
+    [rad/s] a second-order servo of damping ratio `damping`, whose rate is limited so that it
+    crosses its whole Table 9.1 range in no less than `full_travel_time` [s]. Typical digital
+    helicopter servos: 0.1 s per 60 deg of arm travel, about 0.2 s for the full travel."""
+
+    time_constant: float = 0.04
+    full_travel_time: float = 0.2
+    natural_frequency: float | None = None
+    damping: float = 0.7
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time_constant", _finite(self.time_constant, "servo time_constant", positive=True))
+        object.__setattr__(self, "full_travel_time", _finite(self.full_travel_time, "servo full_travel_time", non_negative=True))
+        if self.natural_frequency is not None:
+            object.__setattr__(self, "natural_frequency", _finite(self.natural_frequency, "servo natural_frequency", positive=True))
+        object.__setattr__(self, "damping", _finite(self.damping, "servo damping", positive=True))
+
+
+class ServoBank:
+    """The four servos' state, advanced at the plant's step: `advance(command, h)` moves each output
+    towards its command (exactly for the linear lag over h, then the rate limit and the range)."""
+
+    def __init__(self, servos: Servos, limits: np.ndarray, start: np.ndarray):
+        self.servos, self.limits = servos, np.asarray(limits, dtype=float)
+        travel = self.limits[:, 1] - self.limits[:, 0]
+        self.max_rate = np.full(4, np.inf) if servos.full_travel_time == 0.0 else travel / servos.full_travel_time
+        self.position = np.clip(np.array(start, dtype=float), self.limits[:, 0], self.limits[:, 1])
+        self.rate = np.zeros(4)
+
+    def advance(self, command: np.ndarray, h: float) -> np.ndarray:
+        """The outputs after one step of h seconds towards `command`."""
+        servos = self.servos
+        if servos.natural_frequency is None:
+            target = command + (self.position - command) * math.exp(-h / servos.time_constant)
+            rate = (target - self.position) / h
+        else:  # x'' = wn^2 (command - x) - 2 zeta wn x', semi-implicit Euler at the plant's step
+            wn = servos.natural_frequency
+            rate = self.rate + h * (wn * wn * (command - self.position) - 2.0 * servos.damping * wn * self.rate)
+        self.rate = np.clip(rate, -self.max_rate, self.max_rate)
+        self.position = np.clip(self.position + h * self.rate, self.limits[:, 0], self.limits[:, 1])
+        return self.position.copy()
+
+
+@dataclasses.dataclass(frozen=True)
+class Conditions:
+    """What a flight meets beyond the report's still air: wind, turbulence, servos, and the height
+    above flat ground at which it starts (z = 0). Sensors are chosen separately (`mjheli.conditions.sensors`)."""
+
+    wind: Wind = dataclasses.field(default_factory=Wind)
+    turbulence: Turbulence | None = None
+    servos: Servos | None = None
+    height: float = 10.0  # m above the ground at z = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "height", _finite(self.height, "height", positive=True))
+
+    @property
+    def still_air(self) -> bool:
+        return self.turbulence is None and not any((self.wind.north, self.wind.east, self.wind.down))
+
+    def turbulence_model(self, span: float) -> Dryden | None:
+        """The Dryden model at the start height: airspeed the mean wind there (at least
+        MIN_TURBULENCE_AIRSPEED), intensity from the severity or from the wind at 20 ft."""
+        if self.turbulence is None:
+            return None
+        mean = float(np.linalg.norm(self.wind.at(self.height)))
+        severity = self.turbulence.severity
+        w20 = w20_of(severity) if severity is not None else float(np.linalg.norm(self.wind.at(FEET_20)[:2]))
+        return Dryden(height=self.height, airspeed=max(mean, MIN_TURBULENCE_AIRSPEED), w20=w20, span=span)
+
+
+def wind_history(conditions: Conditions, n: int, dt: float, span: float) -> np.ndarray:
+    """The gusts part of the air's motion (n, WIND_SIZE): Dryden turbulence rotated from the mean
+    wind's axes into NED (zero without turbulence). The steady part depends on the height flown
+    and is added sample by sample (`air_at`)."""
+    gusts = np.zeros((n, WIND_SIZE))
+    model = conditions.turbulence_model(span)
+    if model is None:
+        return gusts
+    series = model.series(n, dt, conditions.turbulence.seed)
+    c, s = math.cos(conditions.wind.azimuth), math.sin(conditions.wind.azimuth)
+    for offset in (0, 3):  # linear, then angular: x along the mean wind, y to its right, z down
+        x, y, z = series[:, offset], series[:, offset + 1], series[:, offset + 2]
+        gusts[:, offset], gusts[:, offset + 1], gusts[:, offset + 2] = c * x - s * y, s * x + c * y, z
+    return gusts
+
+
+def air_at(conditions: Conditions, gusts: np.ndarray, z: float) -> np.ndarray:
+    """The air's motion (WIND_SIZE) at NED height z: the steady wind there plus this sample's gusts."""
+    air = gusts.copy()
+    air[:3] += conditions.wind.at(conditions.height - z)
+    return air

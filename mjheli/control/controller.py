@@ -1,0 +1,199 @@
+"""The hover controller at run time: a `ControllerDesign` plus the estimate and the integrators.
+
+Every SAMPLE_TIME call `update(measurement)` with the measured outputs (MEASUREMENT_NAMES:
+u, v, w, p, q, r, psi; absolute values) and hold `saturate()` of the returned command until the
+next call. The design (gains, models, choices) is `mjheli.control.design`; this object holds nothing
+but the state that changes while flying. One sample is the compiled kernel `update_into`, which
+the compiled closed loops (`mjheli.flights.closed_loop`) call too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mjheli.control.design import SAMPLE_TIME, ControllerDesign, make_design
+from mjheli.physics.compiled import kernel
+from mjheli.physics.params import R50, Params
+from mjheli.physics.state import MEASUREMENT_NAMES, checked_vector
+
+__all__ = ["SAMPLE_TIME", "HoverController"]
+
+_PSI = MEASUREMENT_NAMES.index("psi")
+
+
+@kernel
+def predict_into(a, x_hat, y, u):
+    """Advance the predictor `x_hat` in place with output and applied input, both deviations (10.38):
+    x^(k+1) = Phi x^(k) + Gamma u(k) + Gamma_d d + K (y(k) - H x^(k)) [+ Gamma_c c(y)].
+
+    c(y) = (-q w + r v, p w - r u, -p v + q u) from the measured velocities and rates, where
+    the design feeds them (`a.coriolis`, the derived design): at u = 14 m/s or w = 60 m/s these
+    products are metres per second squared, and a predictor without them explains them away as
+    a wrong roll or pitch. `a` is `ControllerDesign.arrays`.
+    """
+    n, m = x_hat.shape[0], y.shape[0]
+    innovation = np.empty(m)
+    for i in range(m):
+        total = y[i]
+        for j in range(n):
+            total -= a.H[i, j] * x_hat[j]
+        innovation[i] = total
+    c0 = c1 = c2 = 0.0
+    if a.coriolis:
+        y0 = a.operating_outputs
+        u_b, v_b, w_b = y[0] + y0[0], y[1] + y0[1], y[2] + y0[2]
+        p, q, r = y[3] + y0[3], y[4] + y0[4], y[5] + y0[5]
+        c0, c1, c2 = -q * w_b + r * v_b, p * w_b - r * u_b, -p * v_b + q * u_b
+    following = np.empty(n)
+    for i in range(n):
+        total = a.Gamma_d[i] * a.K_dist + a.Gamma_coriolis[i, 0] * c0 + a.Gamma_coriolis[i, 1] * c1 + a.Gamma_coriolis[i, 2] * c2
+        for j in range(n):
+            total += a.Phi[i, j] * x_hat[j]
+        for j in range(u.shape[0]):
+            total += a.Gamma[i, j] * u[j]
+        for j in range(m):
+            total += a.K[i, j] * innovation[j]
+        following[i] = total
+    x_hat[:] = following
+
+
+@kernel
+def update_into(a, x_hat, x_i, started, measurement, commanded, applied):
+    """One controller sample: writes u(k) (absolute, before saturation) to `commanded` and its
+    saturation to `applied`, then advances integrators and predictor to k + 1 in place.
+
+    With the design's anti-windup the integrators hold while any input saturates (conditional
+    integration); otherwise they keep charging during the long saturated recoveries of Table
+    11.5 and overshoot once the helicopter is back near hover. A design that starts from the
+    measurement sets the measured states of the estimate at the first sample (`started` False).
+    The regulator acts on the estimate clipped to the design's `feedback_limits` and the
+    integrators charge with the output clipped to its `integral_limits` (the governed design's
+    bounds; unbounded in the others, where clipping leaves every value as it is).
+    """
+    y = measurement - a.operating_outputs
+    y[6] = (y[6] + math.pi) % (2.0 * math.pi) - math.pi  # heading error the short way round
+    n, m = x_hat.shape[0], y.shape[0]
+    if a.starts_from_measurement and not started:
+        for i in range(m):  # H picks states: x^ += H'(y - H x^)
+            for j in range(n):
+                if a.H[i, j] != 0.0:
+                    x_hat[j] += a.H[i, j] * (y[i] - x_hat[j])
+    saturated = False
+    for k in range(commanded.shape[0]):
+        total = a.operating_inputs[k] - a.L_d[k] * a.K_dist
+        for j in range(n):
+            total -= a.L_x[k, j] * min(max(x_hat[j], a.feedback_limits[j, 0]), a.feedback_limits[j, 1])
+        for j in range(x_i.shape[0]):
+            total -= a.L_i[k, j] * x_i[j]
+        commanded[k] = total
+        applied[k] = min(max(total, a.input_limits[k, 0]), a.input_limits[k, 1])
+        saturated = saturated or applied[k] != total
+    if not (a.anti_windup and saturated):
+        for j in range(x_i.shape[0]):
+            x_i[j] -= min(max(y[a.integrated[j]], a.integral_limits[j, 0]), a.integral_limits[j, 1])  # (10.28)
+    predict_into(a, x_hat, y, applied - a.operating_inputs)
+
+
+class HoverController:
+    """Discrete LQ + disturbance + integral + Kalman-predictor hover controller (chapter 10).
+
+    Parameters
+    ----------
+    design : "derived", "paper", "governed" or a ControllerDesign
+        A registered design name (`mjheli.control.design.DESIGNS`), made for `params`, or a design.
+    params : Params
+        Helicopter parameters a named design is made for (ignored for a ready design).
+
+    `estimate` is the predictor's state, absolute (operating point added back), named by
+    `estimate_names`; `integrators` the x_i of (10.28).
+    """
+
+    def __init__(self, design: str | ControllerDesign = "derived", params: Params = R50):
+        self.spec: ControllerDesign = make_design(design, params) if isinstance(design, str) else design
+        spec = self.spec
+        n = len(spec.state_names)
+        self._L_x, self._L_i = spec.L[:, :n], spec.L[:, n + 1 :]
+        self._integrated = spec.integrated
+        self._arrays = spec.arrays
+        self._estimate_offset = spec.estimate_offset
+        self.reset()
+
+    # the design's name and parts, for callers that knew the controller before the split
+    @property
+    def design(self) -> str:
+        return self.spec.name
+
+    @property
+    def model(self):
+        return self.spec.model
+
+    @property
+    def plant(self):
+        return self.spec.plant
+
+    @property
+    def L(self) -> np.ndarray:
+        return self.spec.L
+
+    @property
+    def K(self) -> np.ndarray:
+        return self.spec.K
+
+    @property
+    def estimate_names(self) -> tuple[str, ...]:
+        return self.spec.state_names
+
+    @property
+    def estimate(self) -> np.ndarray:
+        return self._x_hat + self._estimate_offset
+
+    @property
+    def started(self) -> bool:
+        """Whether a measurement has been taken since the last reset (the estimate means something)."""
+        return self._started
+
+    @property
+    def integrators(self) -> np.ndarray:
+        """x_i of (10.28), one per name in `spec.weights.integrated`."""
+        return self._x_i.copy()
+
+    def reset(self) -> None:
+        """Estimate at the operating point, integrators empty."""
+        self._x_hat = np.zeros(len(self.spec.state_names))
+        self._x_i = np.zeros(len(self._integrated))
+        self._started = False
+
+    def saturate(self, inputs) -> np.ndarray:
+        """Clip to the actuator ranges of the design's parameter file (Table 9.1)."""
+        limits = self.spec.input_limits
+        return np.clip(np.asarray(inputs, dtype=float), limits[:, 0], limits[:, 1])
+
+    def update(self, measurement) -> np.ndarray:
+        """One sample (`update_into`): the command u(k), absolute and before saturation, from the
+        measurement at k; then integrators and predictor advance to k + 1."""
+        y = checked_vector(measurement, MEASUREMENT_NAMES, "measurement")
+        commanded, applied = np.empty(4), np.empty(4)
+        update_into(self._arrays, self._x_hat, self._x_i, self._started, y, commanded, applied)
+        self._started = True
+        return commanded
+
+    def predict(self, y: np.ndarray, u: np.ndarray) -> None:
+        """Advance the predictor with output and applied input, both deviations (`predict_into`)."""
+        predict_into(self._arrays, self._x_hat, np.asarray(y, dtype=float), np.asarray(u, dtype=float))
+
+    def closed_loop_matrix(self) -> np.ndarray:
+        """Linear closed loop of plant x, predictor x^ and integrators x_i (no saturation).
+
+        Plant = the design model itself; d = 0. Spectral radius < 1 means the loop is stable,
+        apart from the input-invariant integrator combinations of `mjheli.control.design`.
+        """
+        plant = self.spec.plant
+        n = plant.Phi.shape[0]
+        n_i = len(self._integrated)
+        H_i = plant.H[self._integrated]
+        top = np.hstack([plant.Phi, -plant.Gamma @ self._L_x, -plant.Gamma @ self._L_i])
+        mid = np.hstack([self.K @ plant.H, plant.Phi - plant.Gamma @ self._L_x - self.K @ plant.H, -plant.Gamma @ self._L_i])
+        low = np.hstack([-H_i, np.zeros((n_i, n)), np.eye(n_i)])
+        return np.vstack([top, mid, low])

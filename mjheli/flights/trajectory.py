@@ -1,0 +1,50 @@
+"""A flown trajectory: what the closed loop records at every controller sample."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    """One flight, sampled at the controller's rate (row k is time k * 20 ms).
+
+    `state` is the plant's true state (layout `mjheli.physics.state.STATE_NAMES`); `commanded` the
+    controller's output before saturation and `applied` what the plant received (held for the
+    next sample period; through servos, what they were asked for); `estimate` the Kalman
+    predictor's state estimate, named by `estimate_names`; `measurement` the outputs of
+    `mjheli.physics.state.MEASUREMENT_NAMES` as the controller measured them; `mission` what a flight in real
+    conditions recorded besides (`mjheli.flights.mission`), None for a flight in the report's conditions.
+    """
+
+    time: np.ndarray  # (N,) s
+    state: np.ndarray  # (N, N_STATES)
+    commanded: np.ndarray  # (N, 4) u_lat, u_long, u_col, u_ped
+    applied: np.ndarray  # (N, 4)
+    estimate: np.ndarray  # (N, len(estimate_names))
+    estimate_names: tuple[str, ...]
+    measurement: np.ndarray  # (N, 7)
+    plant: str  # "mujoco" or "reference"
+    design: str  # "paper" or "derived"
+    scenario: int | None = None  # Table 11.5 case, None for a custom start
+    mission: Mission | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class Mission:
+    """A flight's conditions and sensors, per controller sample (row k at time k * 20 ms)."""
+
+    air: np.ndarray  # (N, 6) the air's motion at the helicopter, mjheli.physics.state.WIND_NAMES (NED)
+    gps_position: np.ndarray  # (N, 3) m NED, the fix delivered by then
+    gps_velocity: np.ndarray  # (N, 3) m/s NED
+    gyro: np.ndarray  # (N, 3) rad/s body
+    accel: np.ndarray  # (N, 3) m/s^2 specific force, body
+    heading: np.ndarray  # (N,) rad, the compass
+    asked_velocity: np.ndarray  # (N, 3) m/s NED, what the position loop asked (0 without waypoints)
+    target: np.ndarray  # (N, 3) m NED, the nearest point of the path (nan without waypoints)
+    servo: np.ndarray  # (N, 4) the inputs the plant was flying at each sample (the servos' outputs)
+    waypoints: np.ndarray | None  # (k, 3) m NED
+    sensors: str  # which sensors: a preset's file, "ideal", or "set in Python"
+    conditions: object  # the mjheli.conditions.flight_conditions.Conditions flown in
