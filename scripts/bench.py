@@ -136,6 +136,11 @@ def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
     }
 
 
+def _stage(what: str) -> None:
+    """One line on stderr per measurement: the whole run takes minutes."""
+    print(f"bench: {what} ...", file=sys.stderr, flush=True)
+
+
 def run_campaign_wall(flights: int) -> dict[str, float]:
     """Wall seconds of a default campaign of `flights` flights (kernels compiled first), and its
     extrapolation to CAMPAIGN_FLIGHTS."""
@@ -157,12 +162,14 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     baseline = Baseline(steps)
     timings = {}
     for name, native in (("plant_python_callback", False), ("plant_native_callback", True)):
+        _stage(f"MuJoCo plant steps, {'native' if native else 'Python'} callback")
         plant = MujocoPlant(native=native)
         plant.reset(hover.state)
         plant.step(hover.inputs, 10)
         count = steps if native else max(3, steps // 4)
         timings[name] = _against(baseline, lambda p=plant, c=count: p.step(hover.inputs, c), count)
 
+    _stage("reference model, closed loop")
     controller = HoverController("derived")
     start = initial_state(SCENARIOS[case].offsets)
     fly(ReferenceModel(), controller, start, 0.04)  # compiled before timing
@@ -175,6 +182,7 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     starts[:, 6:9] += rng.uniform(-0.3, 0.3, (batch, 3))
     flight_steps = batch * round(batch_seconds / 0.001)
     for name, plant_name in (("batch", "reference"), ("mujoco_batch", "mujoco")):
+        _stage(f"batch of {batch} flights on the {plant_name} plant")
         fly_batch(starts[:2], 0.04, plant=plant_name)  # compiled before timing
         timings[name] = _against(baseline, lambda p=plant_name: fly_batch(starts, batch_seconds, plant=p), flight_steps)
 
@@ -185,10 +193,13 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     result["reference_closed_loop_real_time_factor"] = 1e3 / timings["reference_closed_loop"][0]
     result["batch_flights"] = batch
     result["batch_seconds"] = batch_seconds
+    _stage("a MuJoCo flight, its replay and its recording")
     result.update(run_logging(flight, case))
     if startup:
+        _stage("mjheli fly in a fresh process")
         result["startup_s"] = _startup_s()
     if campaign:
+        _stage(f"a campaign of {campaign} flights")
         result.update(run_campaign_wall(campaign))
     return result
 

@@ -201,3 +201,18 @@ def test_the_mujoco_batch_without_the_native_callback_flies_plant_by_plant(monke
     assert plain.outcome[1] == "diverged" and plain.failed_at[1] == 0.0
     assert plain.time_to_hover[0] == native_batch.time_to_hover[0]
     np.testing.assert_allclose(plain.final[0], native_batch.final[0], rtol=0, atol=1e-12)
+
+
+def test_a_kernel_cache_that_cannot_be_written_is_said_once_before_the_flight(tmp_path):
+    """numba caches nothing, silently, where it cannot write: the command says so instead of
+    claiming that the kernels compile once."""
+    from mjheli.physics.compiled import compile_notice
+
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    notice = compile_notice(blocked / "cache")
+    assert "cannot be written" in notice and "MJHELI_CACHE_DIR" in notice and "\n" not in notice
+    fresh = compile_notice(tmp_path / "cache")
+    assert fresh.startswith("mjheli: compiling the physics kernels, once") and "cannot" not in fresh
+    (tmp_path / "cache" / "kernel.nbi").write_text("")
+    assert compile_notice(tmp_path / "cache") is None

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mjheli.plants.mujoco
+import mjheli.plants.native
 from mjheli import R50, ReferenceModel, trim
 from mjheli.errors import DivergenceError, EulerSingularityError, NonFiniteError
 from mjheli.physics.frames import body_to_earth, flip_yz, rotate
@@ -320,3 +321,68 @@ def test_a_python_callback_plant_and_native_plants_in_other_threads_step_togethe
     np.testing.assert_array_equal(results[0], expected)
     np.testing.assert_array_equal(python_plant.state, expected)
 
+
+def test_building_plants_in_one_thread_never_skips_a_users_callback_in_another():
+    """A user's own model steps with its own Python control callback in one thread while plants
+    are built in another: every one of the user's steps runs the callback (building a plant
+    compiles a model, and compiling never swaps the global callback)."""
+    import threading
+
+    user_model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body><freejoint/><geom size=".1"/></body></worldbody></mujoco>')
+    user_data = mujoco.MjData(user_model)
+    calls, errors, steps, built = [0], [], [0], threading.Event()
+
+    def users_callback(m, d):
+        calls[0] += d is user_data
+
+    def users_loop():
+        try:
+            while not built.is_set() or steps[0] < 1000:
+                mujoco.mj_step(user_model, user_data)
+                steps[0] += 1
+        except Exception as error:  # reported below
+            errors.append(repr(error))
+
+    mujoco.set_mjcb_control(users_callback)
+    try:
+        worker = threading.Thread(target=users_loop)
+        worker.start()
+        try:
+            plants = [MujocoPlant() for _ in range(10)]
+        finally:
+            built.set()
+            worker.join(timeout=60)
+        assert mujoco.get_mjcb_control() is users_callback
+    finally:
+        mujoco.set_mjcb_control(None)
+    assert not errors
+    assert steps[0] >= 1000 and calls[0] == steps[0]
+    hover = trim()
+    for plant in plants[:2]:
+        plant.reset(hover.state)
+    np.testing.assert_array_equal(plants[0].step(hover.inputs, 20), plants[1].step(hover.inputs, 20))  # built alike
+
+
+@pytest.mark.skipif(mjheli.plants.native.callback() is None, reason="runs the native callback, which NUMBA_DISABLE_JIT turns off")
+def test_the_native_callback_acts_only_on_tags_this_process_wrote():
+    """A model whose userdata imitates a plant's tag (the magic number, an address, a length) but
+    not its keyed check is left alone: no rotor force, no read of the memory it points at."""
+    from mjheli.plants import native
+
+    plant = MujocoPlant()
+    hover = trim()
+    plant.reset(hover.state)
+    plant.forward(hover.inputs)
+    applied = plant.data.xfrc_applied[plant.model.body(BODY).id].copy()
+    assert np.any(applied) and mujoco.get_mjcb_control() is native.callback().ctypes
+
+    genuine = np.array(native.tag(plant._block))
+    wrong_check = genuine + np.array([0.0, 0.0, 0.0, 1.0])
+    for forged in (wrong_check, [native.MAGIC, 8.0, 1.0e6, 0.0], [native.MAGIC, -1.0, 10.0, 0.0]):
+        plant.data.xfrc_applied[:] = 0.0
+        plant.data.userdata[:] = forged
+        mujoco.mj_forward(plant.model, plant.data)
+        assert not np.any(plant.data.xfrc_applied), forged
+    plant.data.userdata[:] = genuine
+    mujoco.mj_forward(plant.model, plant.data)
+    np.testing.assert_array_equal(plant.data.xfrc_applied[plant.model.body(BODY).id], applied)

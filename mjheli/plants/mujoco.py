@@ -23,9 +23,10 @@ plants stepped from any thread; a step of n physics steps is one `mj_step(nstep=
 is not available (NUMBA_DISABLE_JIT, a failed start-up check) or a user has installed a control
 callback of their own, the Python callback is installed for the duration of each step; it
 dispatches by MjData and chains to the user's callback for other data. MuJoCo's compiler also
-runs the control callback, on scratch data that no Python callback can receive, so
-`load_model` compiles with a Python callback removed; a lock keeps whatever swaps the global
-callback (those compiles, Python-callback steps) apart from each other and from native steps.
+runs the control callback, on scratch data that no Python callback can receive, unless
+actuation is disabled: `load_model` compiles so and never touches the global callback. A lock
+keeps whatever swaps it (Python-callback steps, the native callback's start-up check) apart
+from each other and from native steps.
 
 MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step they
 become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
@@ -85,17 +86,14 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.nuserdata = native_callback.USERDATA_SIZE
-    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
-    with _slot.exclusive():
-        installed = mujoco.get_mjcb_control()
-        python_callback = installed is not None and installed is not _native_pointer()
-        if python_callback:
-            mujoco.set_mjcb_control(None)  # the compiler calls it on scratch data no Python callback can take
-        try:
-            return spec.compile()
-        finally:
-            if python_callback:
-                mujoco.set_mjcb_control(installed)
+    flags = spec.option.disableflags | mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    # The compiler runs the control callback on scratch data, which a Python callback cannot take;
+    # with actuation disabled it skips the callback and compiles the same model. So the global
+    # slot, which another thread's own callback may be serving, is never touched here.
+    spec.option.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_ACTUATION
+    model = spec.compile()
+    model.opt.disableflags = flags
+    return model
 
 
 class MujocoPlant:
@@ -245,7 +243,7 @@ class MujocoPlant:
 class _SlotLock:
     """Who may use the process-global control-callback slot: steps through the native callback
     share it (the native callback stays put); whatever swaps the slot (a step through the Python
-    callback, a compile, the native callback's start-up check) holds it alone, re-entrantly."""
+    callback, the native callback's start-up check) holds it alone, re-entrantly."""
 
     def __init__(self):
         self._condition = threading.Condition()
@@ -286,7 +284,7 @@ class _SlotLock:
 
 
 # The control callback is process-global: plants register their MjData while they step through
-# the Python callback, holding `_slot` alone, as `load_model` does while it compiles.
+# the Python callback, holding `_slot` alone.
 _slot = _SlotLock()
 _active: dict[int, MujocoPlant] = {}
 _previous = None  # the callback installed before ours, for other MjData

@@ -11,10 +11,12 @@ JIT is disabled, `available()` is False, one warning says why, and plants use th
 callback, which runs the same kernel (`mjheli.plants.mujoco_rotor.mujoco_stage`).
 
 How the callback finds a plant: each plant's MjData carries in `userdata` a tag (`MAGIC`), the
-address and length of a float64 block the plant owns: status, first-failure time and state,
-body id, rotor on/off, then the parameter vector. Anything else that MuJoCo steps or compiles
-(its compiler's scratch data, a user's own model) fails the tag test and is left untouched, so
-the callback can stay installed: models can be compiled and plants stepped from any thread.
+address and length of a float64 block the plant owns (status, first-failure time and state,
+body id, rotor on/off, then the parameter vector) and a check of the three keyed with a number
+drawn afresh in every process, so that no model from a file can carry a valid tag and point the
+callback at memory it does not own. Anything else that MuJoCo steps or compiles (its compiler's
+scratch data, a user's own model) fails the tag test and is left untouched, so the callback can
+stay installed: models can be compiled and plants stepped from any thread.
 The callback cannot raise; on the first non-finite stage state or failed rotor solve it writes
 a status, the time and that state into the block, applies no rotor force from then on in that
 stage, and the plant raises after `mj_step`, naming the time and state of the failure.
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import threading
 import warnings
 
@@ -40,7 +43,9 @@ from mjheli.physics.state import N_ROTOR_STATES, WIND_SIZE
 from mjheli.plants.mujoco_rotor import mujoco_stage
 
 MAGIC = 7052491500.0  # tags an mjheli plant's userdata; exactly representable
-USERDATA_SIZE = 3  # userdata = (MAGIC, address of the plant's block, its length)
+USERDATA_SIZE = 4  # userdata = (MAGIC, address of the plant's block, its length, check)
+_CHECK_BITS = (1 << 52) - 1  # the check is a whole number below 2**52: exact in a float64
+_SECRET = int.from_bytes(os.urandom(8), "little") & _CHECK_BITS  # this process's key of the check
 
 # The plant's block, float64: [status, time, qpos(7), qvel(6), act(N_ROTOR_STATES), body, rotor,
 # wind(WIND_SIZE), params...]
@@ -159,15 +164,26 @@ def _as_double_pointer(typingctx, address):
 
 
 @kernel
-def native_control(m, d, o_nuserdata, o_userdata, o_time, o_qpos, o_qvel, o_act, o_ctrl, o_xmat, o_xfrc):
-    """The callback's work on the raw mjModel* m and mjData* d, with the field offsets as
-    arguments, so that this compiled code can be cached and never holds a layout itself."""
+def tag_check(address, length, secret):
+    """The check that makes a tag valid: address, length and the process's key mixed (int64)."""
+    return (address ^ (length << 20) ^ secret) & _CHECK_BITS
+
+
+@kernel
+def native_control(m, d, secret, o_nuserdata, o_userdata, o_time, o_qpos, o_qvel, o_act, o_ctrl, o_xmat, o_xfrc):
+    """The callback's work on the raw mjModel* m and mjData* d, with this process's key and the
+    field offsets as arguments, so that this compiled code can be cached and holds neither."""
     if _load_int64(m, o_nuserdata) < USERDATA_SIZE:
         return
     tag = numba.carray(_load_pointer(d, o_userdata), USERDATA_SIZE)
     if tag[0] != MAGIC:
         return  # not a plant's data: MuJoCo's compiler scratch, a user's model
-    block = numba.carray(_as_double_pointer(np.int64(tag[1])), np.int64(tag[2]))
+    if not (0.0 < tag[1] < 2.0**53 and 0.0 < tag[2] < 2.0**31):
+        return  # a forged tag: neither an address nor a block length
+    address, length = np.int64(tag[1]), np.int64(tag[2])
+    if tag[3] != tag_check(address, length, secret):
+        return  # a tag this process did not write (a model file cannot know the key)
+    block = numba.carray(_as_double_pointer(address), length)
     qpos, qvel = numba.carray(_load_pointer(d, o_qpos), 7), numba.carray(_load_pointer(d, o_qvel), 6)
     act = numba.carray(_load_pointer(d, o_act), N_ROTOR_STATES)
     finite = True
@@ -197,10 +213,11 @@ def native_control(m, d, o_nuserdata, o_userdata, o_time, o_qpos, o_qvel, o_act,
 
 def _make_callback():
     """The cfunc: a thin wrapper, compiled in each process (a fraction of a second), that holds
-    this MuJoCo's offsets as constants and calls the cached `native_control`."""
+    this process's key and this MuJoCo's offsets as constants and calls the cached `native_control`."""
+    secret = np.int64(_SECRET)
 
     def control(m, d):
-        native_control(m, d, O_NUSERDATA, O_USERDATA, O_TIME, O_QPOS, O_QVEL, O_ACT, O_CTRL, O_XMAT, O_XFRC)
+        native_control(m, d, secret, O_NUSERDATA, O_USERDATA, O_TIME, O_QPOS, O_QVEL, O_ACT, O_CTRL, O_XMAT, O_XFRC)
 
     return numba.cfunc(types.void(types.voidptr, types.voidptr), error_model="numpy")(control)
 
@@ -244,8 +261,8 @@ def block_for(params_vector: np.ndarray, body: int, rotor: bool) -> np.ndarray:
     return block
 
 
-def tag(block: np.ndarray) -> tuple[float, float, float]:
+def tag(block: np.ndarray) -> tuple[float, float, float, float]:
     """The userdata that points the callback at `block` (which must outlive the MjData)."""
     address = block.ctypes.data
     assert block.flags.c_contiguous and float(address) == address < 2**53
-    return MAGIC, float(address), float(len(block))
+    return MAGIC, float(address), float(len(block)), float(tag_check(np.int64(address), np.int64(len(block)), np.int64(_SECRET)))
