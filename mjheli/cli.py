@@ -5,24 +5,43 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib.util
 import json
+import logging
+import math
 import os
+import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from mjheli.campaigns.envelope import SAMPLERS, Envelope, load_envelope, parse_number
-from mjheli.conditions.flight_conditions import FEET_20, Conditions, Servos, Turbulence, Wind
+from mjheli.conditions.flight_conditions import (
+    FEET_20,
+    MAX_HEIGHT,
+    MAX_SHEAR_EXPONENT,
+    MAX_WIND_SPEED,
+    Conditions,
+    Servos,
+    Turbulence,
+    Wind,
+)
 from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
+from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import SEVERITY_W20
 from mjheli.control.controller import HoverController
 from mjheli.control.design import DESIGNS
-from mjheli.control.guidance import Waypoints, path_error
-from mjheli.errors import InputError, MjheliError, ParameterError, RecordingError, ViewerError
+from mjheli.control.guidance import MAP_SIZE, Waypoints, path_error, path_progress
+from mjheli.control.trim import trim
+from mjheli.errors import InputError, MjheliError, ParameterError, RecordingError, TrimError, ViewerError
 from mjheli.flights.flight import (
+    MAX_DURATION,
+    OFFSET_KINDS,
     checked_duration,
+    checked_offset,
     fly,
     initial_state,
     largest_velocity_difference,
@@ -33,18 +52,20 @@ from mjheli.flights.flight import (
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.flights.scenario_table import format_table, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
-from mjheli.physics.compiled import KERNEL_CACHE, cache_is_cold
+from mjheli.physics.compiled import compile_notice
 from mjheli.physics.params import R50, Params, load_params
-from mjheli.physics.state import STATE_NAMES
+from mjheli.physics.state import POSITION, STATE_NAMES
 from mjheli.plants.registry import PLANTS, make_plant
 from mjheli.recording import viewer
-from mjheli.recording.files import check_target
+from mjheli.recording.files import check_directory, check_target
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 DEFAULT_RECORDING = "mjheli-fly.rrd"
 DEFAULT_CAMPAIGN = "mjheli-campaign.parquet"
 DASK_TIMEOUT_S = 10.0  # how long --scheduler waits for the scheduler to answer
 FLIGHT_PLANT = "mujoco"  # `mjheli fly` flies here and replays the inputs on the other plants
+DEFAULT_DURATION = 20.0  # s that `mjheli fly` flies, unless it flies a path
+SETTLING_TIME = 10.0  # s that `mjheli fly` adds to a path's own time, to come to rest at its end
 
 
 class ProgressBar:
@@ -64,20 +85,35 @@ class ProgressBar:
             self.bar.close()
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line, what is wrong and where the help is (exit status 2), not the usage too."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _shown(text: str) -> str:
+    """An argument as an error message quotes it: whole, or its start and its length when it is long."""
+    return repr(text) if len(text) <= 40 else f"{text[:20]!r}... ({len(text)} characters)"
+
+
 def _number(text: str) -> float:
     """`parse_number` for argparse."""
     try:
         return parse_number(text)
-    except ValueError as error:
+    except InputError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _offset(text: str) -> tuple[str, float]:
-    """NAME=VALUE for an initial offset from hover, e.g. phi=pi/4."""
+    """NAME=VALUE for an initial offset from hover, e.g. phi=pi/4, within the start's OFFSET_LIMITS."""
     name, sep, value = text.partition("=")
     if not sep or name not in STATE_NAMES:
-        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(STATE_NAMES)}, got {text!r}")
-    return name, _number(value)
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with NAME one of {', '.join(STATE_NAMES)}, got {_shown(text)}")
+    try:
+        return name, checked_offset(name, _number(value))
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 class _Offsets(argparse.Action):
@@ -91,18 +127,18 @@ class _Offsets(argparse.Action):
 
 
 def duration_argument(text: str) -> float:
-    """A flight duration for argparse: finite, and a whole number of controller samples."""
+    """A flight duration for argparse: a whole number of controller samples, at most MAX_DURATION."""
     try:
         return checked_duration(float(text))
-    except (ValueError, InputError) as error:
-        raise argparse.ArgumentTypeError(f"{text!r}: {error}") from None
+    except ValueError as error:  # InputError is one
+        raise argparse.ArgumentTypeError(f"{_shown(text)}: {error}") from None
 
 
 def _viewer_url(text: str) -> str:
     """A rerun viewer URL for argparse, checked before the flight rather than after it."""
     try:
         viewer.address(text)
-    except ValueError as error:
+    except InputError as error:
         raise argparse.ArgumentTypeError(str(error)) from None
     return text
 
@@ -134,23 +170,38 @@ def _cases(text: str) -> list[int]:
     try:
         cases = [int(part) for part in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"cases must be a comma-separated list such as 1,4,10, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"cases must be a comma-separated list such as 1,4,10, got {_shown(text)}") from None
     unknown = [case for case in cases if case not in SCENARIOS]
     if unknown:
-        raise argparse.ArgumentTypeError(f"no such case(s) {unknown}: Table 11.5 has cases 1-10")
+        raise argparse.ArgumentTypeError(f"no such case(s) {_shown(', '.join(map(str, unknown)))}: Table 11.5 has cases 1-10")
+    repeated = sorted({case for case in cases if cases.count(case) > 1})
+    if repeated:
+        raise argparse.ArgumentTypeError(f"case(s) {', '.join(map(str, repeated))} given more than once in {text!r}")
     return cases
 
 
-def _whole(lowest: int):
+MAX_WHOLE = 2**64 - 1  # the largest whole number an option takes: a seed's 64 bits
+
+
+def _whole(lowest: int, highest: int = MAX_WHOLE):
     def whole(text: str) -> int:
         try:
             value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        except ValueError:  # not a whole number, or more than 4300 digits
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {_shown(text)}") from None
         if value < lowest:
-            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {value}")
+            raise argparse.ArgumentTypeError(f"must be at least {lowest}, got {_shown(text)}")
+        if value > highest:
+            raise argparse.ArgumentTypeError(f"must be at most {highest}, got {_shown(text)}")
         return value
     return whole
+
+
+def _positive(text: str) -> float:
+    value = _number(text)
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
 
 
 def _share(text: str) -> float:
@@ -179,7 +230,10 @@ def _vector(text: str) -> tuple[float, float, float]:
 
 def _points(text: str) -> np.ndarray:
     """N,E,D;N,E,D;...: one or more points."""
-    return np.array([_vector(point) for point in text.split(";") if point.strip()])
+    points = [_vector(point) for point in text.split(";") if point.strip()]
+    if not points:
+        raise argparse.ArgumentTypeError(f"expected one or more points N,E,D;N,E,D;..., e.g. 10,0,0;10,10,0, got {text!r}")
+    return np.array(points)
 
 
 def _sensors(text: str) -> SensorSpec:
@@ -200,11 +254,13 @@ def _servos(text: str) -> Servos:
 
 
 def _params_file(text: str) -> Params:
-    """A parameter file for argparse, read and checked before anything flies."""
+    """A parameter file for argparse, read, checked and trimmed before anything flies."""
     try:
-        return load_params(text)
-    except ParameterError as error:
+        params = load_params(text)
+        trim(params)  # a helicopter that cannot hover is a bad argument, not a failed flight
+    except (ParameterError, TrimError) as error:
         raise argparse.ArgumentTypeError(str(error)) from None
+    return params
 
 
 def _designs(text: str) -> tuple[str, ...]:
@@ -216,8 +272,8 @@ def _designs(text: str) -> tuple[str, ...]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjheli", description=__doc__)
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="mjheli", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)  # sub-parsers of the same class
 
     fly = commands.add_parser(
         "fly",
@@ -230,28 +286,35 @@ def _parser() -> argparse.ArgumentParser:
     )
     fly.set_defaults(run=_fly, parser=fly)
     start = fly.add_mutually_exclusive_group()
-    start.add_argument("--case", type=int, choices=range(1, 11), default=None, metavar="N",
+    start.add_argument("--case", type=_whole(1, len(SCENARIOS)), default=None, metavar="N",
                        help=f"Table 11.5 case 1-10 (default {DEFAULT_CASE})")
     start.add_argument("--offset", type=_offset, action=_Offsets, metavar="NAME=VALUE",
-                       help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3")
-    fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design")
-    fly.add_argument("--duration", type=duration_argument, default=20.0, help="seconds to fly (default 20)")
+                       help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3; at most "
+                       + ", ".join(f"{limit:g} {unit} for {'/'.join(names)}" for names, (limit, unit) in OFFSET_KINDS.items()))
+    fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design (default derived)")
+    fly.add_argument("--duration", type=duration_argument, default=None,
+                     help=f"seconds to fly, at most {MAX_DURATION:g} (default {DEFAULT_DURATION:g}; with --square or --waypoints "
+                     f"the path's length at --speed plus {SETTLING_TIME:g} s to settle)")
     fly.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                      help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
     real = fly.add_argument_group(
         "real conditions", "wind, turbulence, sensors, servos and a position loop (mjheli.flights.mission); none of them: the "
         "report's still air, perfect sensors and instant actuators")
     real.add_argument("--wind", type=_vector, default=None, metavar="N,E,D",
-                      help="steady wind [m/s, NED, the way the air moves] at --wind-height, e.g. --wind 5,0,0")
+                      help=f"steady wind [m/s, NED, the way the air moves] at --wind-height, e.g. --wind 5,0,0; at most "
+                      f"{MAX_WIND_SPEED:g} m/s")
     real.add_argument("--wind-height", type=_number, default=FEET_20, metavar="M",
-                      help=f"height of the --wind figure above the ground (default {FEET_20:g} m, 20 ft)")
+                      help=f"height of the --wind figure above the ground, above 0 and at most {MAX_HEIGHT:g} m "
+                      f"(default {FEET_20:g} m, 20 ft)")
     real.add_argument("--wind-shear", type=_number, default=0.0, metavar="ALPHA",
-                      help="power-law exponent of the wind with height (default 0: uniform; 1/7 open country)")
+                      help=f"power-law exponent of the wind with height, 0 to {MAX_SHEAR_EXPONENT:g} (default 0: uniform; "
+                      "1/7 open country)")
     real.add_argument("--turbulence", choices=(*SEVERITY_W20, "wind"), default=None,
                       help="Dryden turbulence (MIL-F-8785C): its intensity from a severity, or 'wind' from the wind at 20 ft")
     real.add_argument("--turbulence-seed", type=_whole(0), default=0, metavar="N", help="seed of the gusts (default 0)")
     real.add_argument("--height", type=_number, default=10.0, metavar="M",
-                      help="height above flat ground at the start (default 10 m), for the wind profile and turbulence")
+                      help=f"height above flat ground at the start, above 0 and at most {MAX_HEIGHT:g} m (with turbulence "
+                      f"{MAX_TURBULENCE_HEIGHT:g} m; default 10 m), for the wind profile and turbulence")
     real.add_argument("--sensors", type=_sensors, default=None, metavar="NAME|FILE",
                       help=f"sensors: a preset ({', '.join(PRESETS)}) or a file with a [sensors] section (default ideal)")
     real.add_argument("--sensor-seed", type=_whole(0), default=0, metavar="N", help="seed of the sensor noise (default 0)")
@@ -264,8 +327,10 @@ def _parser() -> argparse.ArgumentParser:
     path.add_argument("--waypoints", type=_points, default=None, metavar="N,E,D;N,E,D;...",
                       help="fly through these points [m NED], then hold the last")
     path.add_argument("--square", type=_number, default=None, metavar="SIDE",
-                      help="fly a square of SIDE m (north, east, south, west) from the start and hold there")
-    real.add_argument("--speed", type=_number, default=2.0, metavar="V", help="speed limit along a path (default 2 m/s)")
+                      help="fly a square of SIDE m (north, east, south, west) from the start and hold there; every point "
+                      f"of a path lies within {MAP_SIZE:g} m of the start")
+    real.add_argument("--speed", type=_positive, default=None, metavar="V",
+                      help=f"speed limit along the path of --hold, --waypoints or --square (default {Waypoints.speed:g} m/s)")
     recording = fly.add_argument_group("recording")
     recording.add_argument("--save", default=None, metavar="PATH",
                            help=f"where to write the .rrd recording (default ./{DEFAULT_RECORDING}); a path that "
@@ -293,10 +358,11 @@ def _parser() -> argparse.ArgumentParser:
                            help="controller design: the report's matrices (paper), ours (derived), ours with bounded "
                            "errors (governed) or all "
                            "(default derived)")
-    scenarios.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per case (default 30)")
+    scenarios.add_argument("--duration", type=duration_argument, default=30.0,
+                           help=f"seconds per case, at most {MAX_DURATION:g} (default 30)")
     scenarios.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                            help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
-    scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="e.g. 1,4,10 (default all)")
+    scenarios.add_argument("--cases", type=_cases, default=None, metavar="LIST", help="distinct cases, e.g. 1,4,10 (default all)")
     scenarios.add_argument("--json", action="store_true",
                            help="print one JSON array of objects instead of the table, one object per case, "
                            "plant and design")
@@ -312,21 +378,25 @@ def _parser() -> argparse.ArgumentParser:
         "130 when interrupted.",
     )
     campaign.set_defaults(run=_campaign, parser=campaign)
-    campaign.add_argument("--flights", type=_whole(1), default=1000, help="number of starts (default 1000)")
+    campaign.add_argument("--flights", type=_whole(1), default=1000,
+                          help="number of starts (default 1000; at most 10,000,000, and flights x designs x duration at most "
+                          "1e9 s of flight)")
     campaign.add_argument("--seed", type=_whole(0), default=1, help="seed of the sample (default 1)")
     campaign.add_argument("--sampler", choices=SAMPLERS, default="sobol",
                           help="scrambled Sobol sequence, Latin hypercube or plain random (default sobol)")
     campaign.add_argument("--envelope", type=Path, default=None, metavar="FILE.toml",
-                          help="envelope file with [start] and [parameters] ranges (default: the README's envelope)")
+                          help="envelope file with [start], [parameters] and [conditions] ranges (default: the README's "
+                          "envelope)")
     campaign.add_argument("--range", type=_range, action="append", default=[], metavar="STATE=LOW:HIGH", dest="ranges",
                           help="start offset range of one state, repeatable, e.g. --range psi=-pi:pi; LOW = HIGH fixes it")
     campaign.add_argument("--spread", type=_range, action="append", default=[], metavar="FIELD=LOW:HIGH", dest="spreads",
                           help="relative spread of a parameter-file field, repeatable, e.g. --spread m=-0.1:0.1")
     campaign.add_argument("--condition", type=_range, action="append", default=[], metavar="NAME=LOW:HIGH", dest="conditions",
-                          help="range of a flight condition, repeatable: wind_speed [m/s at 20 ft], wind_direction "
-                          "[rad, the way it blows], e.g. --condition wind_speed=0:8 --condition wind_direction=-pi:pi")
-    campaign.add_argument("--turbulence", choices=tuple(SEVERITY_W20), default=None,
-                          help="every flight in Dryden turbulence of this severity, each with its own seed")
+                          help="range of a flight condition, repeatable: wind_speed [m/s at 20 ft, 0 to 60], wind_direction "
+                          "[rad, the way it blows, -2 pi to 2 pi], e.g. --condition wind_speed=0:8 --condition wind_direction=-pi:pi")
+    campaign.add_argument("--turbulence", choices=(*SEVERITY_W20, "wind"), default=None,
+                          help="every flight in Dryden turbulence, each with its own seed: its intensity from a severity, or "
+                          "'wind' from the flight's own wind at 20 ft")
     campaign.add_argument("--sensors", default=None, metavar="NAME|FILE",
                           help="every flight measured through these sensors (a preset or a file), each with its own seed")
     campaign.add_argument("--servos", action="store_true", help="every flight through the typical servos")
@@ -334,14 +404,20 @@ def _parser() -> argparse.ArgumentParser:
                           help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; "
                           "default governed, the design that recovers from the default envelope)")
     campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
+    campaign.add_argument("--height", type=_number, default=None, metavar="M",
+                          help="height above flat ground at the start: a flight that comes down to it is 'ground' (default: no "
+                          "ground in still air, as in the report; 10 m in real conditions, as mjheli fly)")
     campaign.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                           help="the nominal helicopter, designed for and spread (default: the report's R-50, models/r50.toml)")
     campaign.add_argument("--cross-check", type=_share, default=0.01, metavar="SHARE",
                           help="share of the flights flown again on the MuJoCo plant (default 0.01)")
     campaign.add_argument("--chunk-size", type=_whole(1), default=250, help="flights per task and per partial file (default 250)")
-    campaign.add_argument("--out", type=Path, default=Path(DEFAULT_CAMPAIGN), help=f"results file (default ./{DEFAULT_CAMPAIGN})")
-    campaign.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                          help="fly the chunks on a Dask cluster, e.g. tcp://HOST:8786 (needs the dask extra)")
+    campaign.add_argument("--out", default=DEFAULT_CAMPAIGN,
+                          help=f"results file (default ./{DEFAULT_CAMPAIGN}); OUT.sha256 beside it holds its checksum, and "
+                          "OUT.lock keeps a second campaign from writing it at the same time")
+    campaign.add_argument("--scheduler", type=_scheduler_address, default=None, metavar="ADDRESS",
+                          help="fly the chunks on a Dask cluster, e.g. tcp://HOST:8786 (needs the dask extra); the campaign "
+                          "gives up after 60 s without a worker")
     campaign.add_argument("--worst", type=_whole(0), default=5, help="worst flights listed per design (default 5)")
     campaign.add_argument("--figures", type=Path, default=None, metavar="DIR",
                           help="write region-of-attraction maps and time-to-hover histograms there (needs matplotlib)")
@@ -353,14 +429,19 @@ def _parser() -> argparse.ArgumentParser:
 def _fly(args: argparse.Namespace) -> int:
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
         args.parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
+    try:  # the arguments that only mean something together, checked before anything flies or is written
+        waypoints = _waypoints(args)
+        conditions = _conditions(args)
+        duration = _fly_duration(args, waypoints)
+    except MjheliError as error:
+        args.parser.error(str(error))
     target = None
     if not args.headless:
         try:
             target = check_target(DEFAULT_RECORDING if args.save is None else args.save)
         except RecordingError as error:
             print(f"mjheli fly: {error}; nothing was flown", file=sys.stderr)
-            return 1
-    waypoints = _waypoints(args)
+            return 2
     if args.offset:
         offsets, scenario, label = dict(args.offset), None, ", ".join(f"{k} = {v:g}" for k, v in args.offset)
     elif waypoints is not None and args.case is None:  # a position task starts from hover
@@ -372,13 +453,12 @@ def _fly(args: argparse.Namespace) -> int:
     start = initial_state(offsets, params)
     case = scenario.case if scenario is not None else None
     try:
-        conditions = _conditions(args)
         plant = make_plant(FLIGHT_PLANT, params)
         if conditions is None and args.sensors is None and waypoints is None:
-            trajectory = fly(plant, HoverController(args.design, params), start, duration=args.duration, scenario=case)
+            trajectory = fly(plant, HoverController(args.design, params), start, duration=duration, scenario=case)
         else:
             sensors = args.sensors or SensorSpec()
-            trajectory = fly_mission(plant, controller_for(args.design, params, sensors), start, args.duration,
+            trajectory = fly_mission(plant, controller_for(args.design, params, sensors), start, duration,
                                      conditions=conditions or Conditions(height=args.height), sensors=sensors,
                                      sensor_seed=args.sensor_seed, waypoints=waypoints, scenario=case)
     except MjheliError as error:
@@ -388,14 +468,22 @@ def _fly(args: argparse.Namespace) -> int:
         return 1
     replays, replay_notes = replays_on_other_plants(trajectory, params)
 
-    hover = time_to_hover(trajectory)
     lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant",
              f"  helicopter: {params.label}"]
-    lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
-                 + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
+    if waypoints is not None and len(waypoints.points) > 1:  # a path: how much of it was flown, not when it hovered
+        length = float(waypoints.leg_lengths.sum())
+        share = path_progress(trajectory.state[:, POSITION], waypoints) / length
+        lines.append(f"  path completed: {format_share(share)} of {length:g} m at up to {waypoints.speed:g} m/s")
+    else:
+        hover = time_to_hover(trajectory)
+        lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
+                     + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
     for name, states in replays.items():
-        difference = largest_velocity_difference(trajectory.state[: len(states)], states)
-        lines.append(f"  largest {FLIGHT_PLANT}/{name} difference in body velocity: {difference:.3g} m/s")
+        if len(states) > 1:
+            difference = f"{largest_velocity_difference(trajectory.state[: len(states)], states):.3g} m/s"
+        else:  # only the start: e.g. theta = pi/2, the reference model's singularity
+            difference = f"not comparable (the {name} replay did not fly)"
+        lines.append(f"  largest {FLIGHT_PLANT}/{name} difference in body velocity: {difference}")
     lines.extend(f"  {note}" for note in replay_notes)
     saturated = saturation_share(trajectory)
     lines.append("  samples saturated: " + ", ".join(f"{name} {format_share(share)}" for name, share in saturated.items()))
@@ -425,26 +513,54 @@ def _fly(args: argparse.Namespace) -> int:
 
 def _waypoints(args: argparse.Namespace) -> Waypoints | None:
     """The position task of `mjheli fly`: --hold, --waypoints or --square (points relative to the
-    start, which is at the origin)."""
-    if args.hold is not None:
-        return Waypoints.hold(args.hold, speed=args.speed)
-    if args.waypoints is not None:
-        return Waypoints(args.waypoints, speed=args.speed)
-    if args.square is not None:
-        return Waypoints.square(args.square, (0.0, 0.0, 0.0), speed=args.speed)
+    start, which is at the origin), flown at --speed; an error names the option."""
+    speed = Waypoints.speed if args.speed is None else args.speed
+    try:
+        if args.hold is not None:
+            return Waypoints.hold(args.hold, speed=speed)
+        if args.waypoints is not None:
+            return Waypoints(args.waypoints, speed=speed)
+        if args.square is not None:
+            return Waypoints.square(args.square, (0.0, 0.0, 0.0), speed=speed)
+    except InputError as error:
+        option = "--hold" if args.hold is not None else "--waypoints" if args.waypoints is not None else "--square"
+        raise InputError(f"argument {option}: {error}") from None
+    if args.speed is not None:
+        raise InputError("argument --speed: the speed along a path needs --hold, --waypoints or --square")
     return None
 
 
+def _fly_duration(args: argparse.Namespace, waypoints: Waypoints | None) -> float:
+    """--duration, or its default: for --waypoints and --square the time to fly the path (from the
+    start, the origin) at the speed limit, plus SETTLING_TIME, in whole seconds."""
+    if args.duration is not None:
+        return args.duration
+    if waypoints is None or args.hold is not None:
+        return DEFAULT_DURATION
+    length = float(np.linalg.norm(waypoints.points[0]) + waypoints.leg_lengths.sum())
+    seconds = math.ceil(length / waypoints.speed + SETTLING_TIME)
+    if seconds > MAX_DURATION:
+        raise InputError(f"the path is {length:g} m long: at {waypoints.speed:g} m/s and with {SETTLING_TIME:g} s to settle it "
+                         f"takes {seconds} s, more than the {MAX_DURATION:g} s of a flight; fly faster, or give --duration")
+    return float(seconds)
+
+
 def _conditions(args: argparse.Namespace) -> Conditions | None:
-    """Wind, turbulence and servos of `mjheli fly`, or None for the report's still air and instant servos."""
-    if args.wind is None and args.turbulence is None and args.servos is None:
-        return None
+    """Wind, turbulence and servos of `mjheli fly`, or None for the report's still air and instant
+    servos; either way their figures and --height are checked."""
     north, east, down = args.wind or (0.0, 0.0, 0.0)
-    wind = Wind(north, east, down, reference_height=args.wind_height, shear_exponent=args.wind_shear)
+    try:
+        wind = Wind(north, east, down, reference_height=args.wind_height, shear_exponent=args.wind_shear)
+    except InputError as error:
+        raise InputError(f"argument --wind, --wind-height or --wind-shear: {error}") from None
     turbulence = None
     if args.turbulence is not None:
         turbulence = Turbulence(None if args.turbulence == "wind" else args.turbulence, seed=args.turbulence_seed)
-    return Conditions(wind=wind, turbulence=turbulence, servos=args.servos, height=args.height)
+    try:
+        conditions = Conditions(wind=wind, turbulence=turbulence, servos=args.servos, height=args.height)
+    except InputError as error:
+        raise InputError(f"argument --height: {error}") from None
+    return None if args.wind is None and args.turbulence is None and args.servos is None else conditions
 
 
 def mission_lines(trajectory, args: argparse.Namespace) -> list[str]:
@@ -490,6 +606,18 @@ def _campaign_envelope(args: argparse.Namespace) -> Envelope:
                     conditions={**base.conditions, **dict(args.conditions)})
 
 
+_SCHEDULER = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>[0-9]{1,5})")
+
+
+def _scheduler_address(text: str) -> str:
+    """A Dask scheduler's address for argparse: [SCHEME://]HOST:PORT, checked before anything flies."""
+    match = _SCHEDULER.fullmatch(text)
+    if not match or not 0 < int(match["port"]) < 65536:
+        raise argparse.ArgumentTypeError(f"expected a Dask scheduler's address such as tcp://HOST:8786 (tcp, tls, ws, wss or "
+                                         f"ucx, a port from 1 to 65535), got {text!r}")
+    return text
+
+
 def _dask_client(address: str):
     try:
         from distributed import Client
@@ -497,39 +625,96 @@ def _dask_client(address: str):
         raise InputError("--scheduler needs dask.distributed: pip install 'mjheli[dask]'") from None
     try:
         return Client(address, timeout=DASK_TIMEOUT_S)
-    except (OSError, TimeoutError) as error:
+    except (OSError, TimeoutError, ValueError) as error:
         raise InputError(f"cannot reach the Dask scheduler at {address} within {DASK_TIMEOUT_S:g} s: {error}") from None
 
 
+def _close_client(client) -> None:
+    """Close a Dask client; one that lost its scheduler without Dask's own error line at the end
+    (the campaign's line says so already)."""
+    logger = logging.getLogger("distributed.client")
+    disabled = logger.disabled
+    logger.disabled = disabled or client.status != "running"
+    try:
+        client.close()
+    finally:
+        logger.disabled = disabled
+
+
+def _campaign_directories(args: argparse.Namespace) -> None:
+    """Refuse, before anything flies, an --out file and --figures and --record-worst directories that
+    cannot be written, and --figures without matplotlib."""
+    if args.figures is not None and importlib.util.find_spec("matplotlib") is None:
+        raise InputError('--figures needs matplotlib: pip install "mjheli[figures]"')
+    try:
+        check_target(args.out, "the results")
+    except RecordingError as error:
+        raise InputError(f"--out: {error}") from None
+    for option, directory, what in (("--figures", args.figures, "the figures"), ("--record-worst", args.record_worst, "the recordings")):
+        if directory is not None:
+            try:
+                check_directory(directory, what)
+            except RecordingError as error:
+                raise InputError(f"{option}: {error}") from None
+
+
+def _one_line(shown, category):
+    """A `warnings.showwarning` that prints warnings of `category` as one line of `mjheli campaign`
+    on stderr, and any other as `shown` does."""
+
+    def show(message, kind, filename, lineno, file=None, line=None):
+        if issubclass(kind, category):
+            print(f"mjheli campaign: {message}", file=sys.stderr)
+        else:
+            shown(message, kind, filename, lineno, file, line)
+    return show
+
+
 def _campaign(args: argparse.Namespace) -> int:
-    from mjheli.campaigns.campaign import Campaign, partial_directory, run_campaign
+    from mjheli.campaigns.campaign import Campaign, CampaignWarning, partial_directory, run_campaign
     from mjheli.campaigns.report import format_summary, format_worst, record_worst, summarise, worst_flights
+    from mjheli.flights.closed_loop import fly_batch_kernel
 
     try:
         chosen = {} if args.design is None else {"designs": args.design}
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
-                            params=args.params, turbulence=args.turbulence, sensors=args.sensors, servos=args.servos, **chosen)
+                            params=args.params, turbulence=args.turbulence, sensors=args.sensors, servos=args.servos,
+                            height=args.height, **chosen)
     except MjheliError as error:
         args.parser.error(str(error))
+    try:  # where the results go is an argument like the others: a bad one exits 2
+        _campaign_directories(args)
+    except InputError as error:
+        print(f"mjheli campaign: {error}; nothing was flown", file=sys.stderr)
+        return 2
     try:
         client = _dask_client(args.scheduler) if args.scheduler else None
     except InputError as error:
         print(f"mjheli campaign: {error}; nothing was flown", file=sys.stderr)
         return 1
+    if not campaign.real_conditions and compile_notice() is None:  # main() said nothing: other commands' kernels are cached
+        notice = compile_notice(kernel=fly_batch_kernel)
+        if notice:
+            print(notice, file=sys.stderr)
     started = time.perf_counter()
     try:
-        table = run_campaign(campaign, args.out, client=client)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", CampaignWarning)
+            warnings.showwarning = _one_line(warnings.showwarning, CampaignWarning)
+            table = run_campaign(campaign, args.out, client=client)
     except KeyboardInterrupt:
-        print(f"mjheli campaign: interrupted; the finished chunks are kept in {partial_directory(args.out)}; "
+        print(f"mjheli campaign: interrupted; the finished chunks are kept in {partial_directory(Path(args.out))}; "
               "run the same command again to resume", file=sys.stderr)
         return 130
+    except InputError as error:  # a flight's parameters or a design refused, before anything was written
+        args.parser.error(str(error))
     except MjheliError as error:
         print(f"mjheli campaign: {error}", file=sys.stderr)
         return 1
     finally:
         if client is not None:
-            client.close()
+            _close_client(client)
     lines = [f"mjheli campaign: {campaign.flights} flights x {len(campaign.designs)} design(s), {campaign.duration:g} s each, "
              f"{campaign.sampler} seed {campaign.seed}; {time.perf_counter() - started:.1f} s; results in {args.out}",
              "", format_summary(summarise(table))]
@@ -549,10 +734,14 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    if cache_is_cold():
-        print(f"mjheli: compiling the physics kernels, once for this machine (about 15 s; cached in {KERNEL_CACHE})",
-              file=sys.stderr)
-    return args.run(args)
+    notice = compile_notice()
+    if notice:
+        print(notice, file=sys.stderr)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:  # `campaign` says first what it keeps for a resume
+        print(f"mjheli {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -43,7 +43,16 @@ class EulerSingularityError(MjheliError, ValueError):
 
 
 class GroundError(MjheliError):
-    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above."""
+    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above.
+
+    `time` [s] is the sample at which it was at or below the ground and `speed` its descent speed
+    then [m/s, NED z velocity, positive down]: the impact speed.
+    """
+
+    def __init__(self, message: str, *, time: float, speed: float):
+        super().__init__(message)
+        self.time = time
+        self.speed = speed
 
 
 class RotorConvergenceError(MjheliError, ArithmeticError):

@@ -46,10 +46,11 @@ FIGURES = README.parent / "docs" / "figures"
 
 
 def _time(result: ScenarioResult) -> str:
-    """A table cell: the time to hover, "never" when not in hover at the end, "diverges" when the flight failed."""
-    if result.error is not None:
-        return "diverges"
-    return "never" if result.time_to_hover_s is None else f"{result.time_to_hover_s:.2f} s"
+    """A table cell: the time to hover, or "no hover" when the flight failed or never settled
+    (which of the two it is, for a flight that tumbles, changes with the machine's rounding)."""
+    if result.error is not None or result.time_to_hover_s is None:
+        return "no hover"
+    return f"{result.time_to_hover_s:.2f} s"
 
 
 def table_11_5(results: list[ScenarioResult]) -> str:

@@ -4,6 +4,7 @@ interruption or a kill, and the refusals that keep results from being mixed or l
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -11,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 
 import numpy as np
 import pyarrow.compute as pc
@@ -19,7 +21,7 @@ import pytest
 
 from mjheli import R50, trim
 from mjheli.campaigns import campaign
-from mjheli.campaigns.campaign import METADATA_KEY, Campaign, partial_directory, run_campaign
+from mjheli.campaigns.campaign import METADATA_KEY, Campaign, checksum_path, lock_path, partial_directory, run_campaign
 from mjheli.campaigns.envelope import Envelope
 from mjheli.conditions.sensors import sensor_spec
 from mjheli.errors import InputError, ResultsError
@@ -32,7 +34,7 @@ from mjheli.plants.registry import make_plant
 SMALL = Campaign(flights=24, seed=5, designs=("derived", "paper"), duration=3.0, cross_check=0.25, chunk_size=8)
 COLUMNS = (
     ["flight", "design"] + [f"start_{n}" for n in ("u", "v", "w", "phi", "theta", "psi", "p", "q", "r")]
-    + ["outcome", "reason", "time_to_hover", "failed_at"] + [f"largest_{n}" for n in STATE_NAMES]
+    + ["outcome", "reason", "judged_by", "time_to_hover", "failed_at", "impact_speed"] + [f"largest_{n}" for n in STATE_NAMES]
     + [f"saturation_{n}" for n in INPUT_NAMES] + [f"final_{n}" for n in STATE_NAMES] + [f"initial_{n}" for n in STATE_NAMES]
     + ["mujoco_outcome", "mujoco_time_to_hover"]
 )
@@ -68,7 +70,11 @@ def test_each_row_is_the_batch_flight_of_its_start(small):
     derived = table.filter(pc.equal(table["design"], "derived"))
     np.testing.assert_array_equal(np.column_stack([derived[f"initial_{n}"].to_numpy() for n in STATE_NAMES]), starts)
     np.testing.assert_array_equal(derived["start_psi"].to_numpy(), values[:, 5])
-    direct = fly_batch(starts, SMALL.duration, "derived")
+    direct = fly_batch(starts, SMALL.duration, "derived", height=SMALL.height)
+    # the flights the reference model flew to their end (the singular ones are judged on MuJoCo: test_campaign_outcomes.py)
+    judged = np.array(derived["judged_by"].to_pylist()) == "reference"
+    assert judged.tolist() == [outcome != "singular" for outcome in direct.outcome] and 0 < judged.sum() < len(judged)
+    derived, direct = derived.filter(judged), fly_batch(starts[judged], SMALL.duration, "derived", height=SMALL.height)
     assert derived["outcome"].to_pylist() == list(direct.outcome)
     np.testing.assert_array_equal(derived["time_to_hover"].to_numpy(zero_copy_only=False), direct.time_to_hover)
     np.testing.assert_array_equal(np.column_stack([derived[f"final_{n}"].to_numpy() for n in STATE_NAMES]), direct.final)
@@ -86,7 +92,7 @@ def test_the_cross_check_flies_the_chosen_share_again_on_mujoco(small):
     checked = [i for i, o in enumerate(derived["mujoco_outcome"].to_pylist()) if o is not None]
     assert checked == list(chosen)
     starts = SMALL.envelope.starts(SMALL.envelope.sample(SMALL.flights, SMALL.seed), trim(R50).state)
-    again = fly_batch(starts[chosen], SMALL.duration, "derived", plant="mujoco")
+    again = fly_batch(starts[chosen], SMALL.duration, "derived", plant="mujoco", height=SMALL.height)
     assert [derived["mujoco_outcome"][int(i)].as_py() for i in chosen] == list(again.outcome)
 
 
@@ -123,13 +129,15 @@ def test_an_interrupted_campaign_resumes_to_the_identical_file(small, tmp_path, 
     with pytest.raises(KeyboardInterrupt):
         run_campaign(SMALL, path, progress=False)
     kept = sorted(p.name for p in partial_directory(path).iterdir())
-    assert kept == ["campaign.json", "chunk-000000.parquet", "chunk-000001.parquet"] and not path.exists()
+    assert kept == ["campaign.json", "chunk-000000.json", "chunk-000000.parquet", "chunk-000001.json", "chunk-000001.parquet"]
+    assert not path.exists() and not lock_path(path).exists()
 
     monkeypatch.setattr(campaign, "fly_chunk", lambda task: calls.append(task.index) or real(task))
     run_campaign(SMALL, path, progress=False)
     assert calls == [0, 1, 2]  # only the missing chunk was flown again
     assert path.read_bytes() == small[0].read_bytes()
     assert not partial_directory(path).exists()
+    assert checksum_path(path).read_text() == f"{hashlib.sha256(path.read_bytes()).hexdigest()}  {path.name}\n"
 
 
 def test_a_complete_file_of_the_same_campaign_is_not_flown_again(small, monkeypatch):
@@ -148,16 +156,25 @@ def test_partial_results_of_another_campaign_are_refused_and_kept(tmp_path, monk
     assert (partial_directory(path) / "campaign.json").exists()
 
 
-def test_an_unreadable_partial_chunk_is_named(tmp_path, monkeypatch):
+def test_an_unreadable_partial_chunk_is_set_aside_and_flown_again(small, tmp_path, monkeypatch):
     path = tmp_path / "broken.parquet"
-    monkeypatch.setattr(campaign, "fly_chunk", _interrupt)
+    real = campaign.fly_chunk
+    monkeypatch.setattr(campaign, "fly_chunk", lambda task: real(task) if task.index < 2 else _interrupt(task))
     with pytest.raises(KeyboardInterrupt):
         run_campaign(SMALL, path, progress=False)
     chunk = partial_directory(path) / "chunk-000001.parquet"
     chunk.write_bytes(b"not parquet")
     monkeypatch.undo()
-    with pytest.raises(ResultsError, match=r"chunk-000001.parquet cannot be read.*delete that file"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         run_campaign(SMALL, path, progress=False)
+    notes = [str(w.message) for w in caught if issubclass(w.category, campaign.CampaignWarning)]
+    assert len(notes) == 2, notes
+    assert notes[0].endswith("chunk-000001.parquet cannot be trusted (its SHA-256 is not the one recorded when it was written): "
+                             "set aside as chunk-000001.parquet.bad and chunk-000001.json.bad; flying its chunk again")
+    assert notes[1].startswith("the results are complete;") and "(chunk-000001.json.bad, chunk-000001.parquet.bad)" in notes[1]
+    assert path.read_bytes() == small[0].read_bytes()
+    assert (partial_directory(path) / "chunk-000001.parquet.bad").read_bytes() == b"not parquet"
 
 
 def test_an_unwritable_target_is_refused_before_flying(tmp_path, monkeypatch):

@@ -15,16 +15,16 @@ import pytest
 from mjheli import cli
 from mjheli.campaigns.campaign import partial_directory
 from mjheli.campaigns.figures import recovery_map, write_figures
-from mjheli.campaigns.report import CONFIDENCE, format_summary, summarise, worst_flights
+from mjheli.campaigns.report import CONFIDENCE, format_summary, summarise, summary_rows, worst_flights
 from mjheli.control.design import DESIGNS
 
 
-def _table(outcomes, times, designs=None, mujoco=None, **columns):
+def _table(outcomes, times, designs=None, mujoco=None, judged_by=None, **columns):
     n = len(outcomes)
     return pa.table({
         "flight": pa.array(range(n), pa.int64()), "design": designs or ["d"] * n, "outcome": outcomes,
-        "time_to_hover": pa.array(times, pa.float64()), "mujoco_outcome": pa.array(mujoco or [None] * n, pa.string()),
-        **columns,
+        "judged_by": judged_by or ["reference"] * n, "time_to_hover": pa.array(times, pa.float64()),
+        "mujoco_outcome": pa.array(mujoco or [None] * n, pa.string()), **columns,
     })
 
 
@@ -34,7 +34,8 @@ def test_summary_counts_shares_and_times():
     mujoco = [None, "hover", None, None, None, None, "hover", "never", None, None]
     (summary,) = summarise(_table(outcomes, times, mujoco=mujoco))
     assert summary.flights == 10 and summary.recovery == 0.7
-    assert summary.counts == {"hover": 7, "never": 1, "diverged": 1, "rotor": 0, "singular": 1}
+    assert summary.counts == {"hover": 7, "never": 1, "diverged": 1, "ground": 0, "rotor": 0, "singular": 1}
+    assert summary.judged_on_mujoco == 0
     assert summary.median_time_s == 4.0
     assert summary.p95_time_s == pytest.approx(np.percentile([1, 2, 3, 4, 5, 6, 10], 95))
     assert (summary.cross_checked, summary.cross_check_agree) == (3, 1)
@@ -62,11 +63,25 @@ def test_summaries_are_per_design_in_table_order_and_formatted():
     assert "100.00%" in text and "50.00%" in text and math.isnan(summarise(_table(["never"], [None]))[0].median_time_s)
 
 
+def test_flights_judged_on_mujoco_count_as_their_outcome_there_and_out_of_the_cross_check():
+    """Rows the MuJoCo plant judged (the reference model met its singularity) count by their
+    outcome there; the cross-check compares only the rows the reference model judged."""
+    outcomes = ["hover", "ground", "never", "hover", "singular", "ground"]
+    judged_by = ["mujoco", "mujoco", "mujoco", "reference", "reference", "reference"]
+    mujoco = ["hover", None, "never", "hover", "never", "hover"]
+    (summary,) = summarise(_table(outcomes, [1.0, None, None, 2.0, None, None], mujoco=mujoco, judged_by=judged_by))
+    assert summary.counts == {"hover": 2, "never": 1, "diverged": 0, "ground": 2, "rotor": 0, "singular": 1}
+    assert summary.judged_on_mujoco == 3 and (summary.cross_checked, summary.cross_check_agree) == (3, 1)
+    header, row = summary_rows([summary])
+    assert header[6:] == ["diverged", "ground", "rotor", "singular", "never", "judged on MuJoCo", "MuJoCo agrees"]
+    assert row[6:] == ["0", "2", "0", "1", "1", "3", "1 of 3"]
+
+
 def test_worst_flights_are_failures_by_severity_then_the_slowest():
-    outcomes = ["hover", "never", "hover", "diverged", "singular", "hover", "never"]
-    times = [5.0, None, 9.0, None, None, 9.0, None]
-    worst = worst_flights(_table(outcomes, times), count=6)
-    assert worst["flight"].to_pylist() == [3, 4, 1, 6, 2, 5]
+    outcomes = ["hover", "never", "hover", "diverged", "singular", "hover", "never", "ground"]
+    times = [5.0, None, 9.0, None, None, 9.0, None, None]
+    worst = worst_flights(_table(outcomes, times), count=7)
+    assert worst["flight"].to_pylist() == [3, 7, 4, 1, 6, 2, 5]
 
 
 def test_recovery_map_bins_the_shares():

@@ -105,14 +105,15 @@ def test_fly_headless_prints_the_summary_and_writes_nothing(tmp_path, monkeypatc
 
 
 def test_fly_headless_with_save_is_refused(tmp_path, monkeypatch, capsys):
-    """`--headless --save x` exits non-zero, says why on stderr under `mjheli fly`'s usage and flies nothing."""
+    """`--headless --save x` exits 2, says why in one line on stderr that points at the help, and flies nothing."""
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_info:
         cli.main(["fly", "--headless", "--save", "x.rrd", "--duration", "0.2"])
     assert exit_info.value.code == 2
     captured = capsys.readouterr()
-    assert captured.err.startswith("usage: mjheli fly [-h]") and "mjheli fly: error: --headless" in captured.err
-    assert "--save" in captured.err and captured.out == ""
+    assert captured.err == ("mjheli fly: error: --headless records nothing; it cannot be combined with --save, --spawn or "
+                            "--connect (see mjheli fly --help)\n")
+    assert captured.out == ""
     assert list(tmp_path.iterdir()) == []
 
 
@@ -132,10 +133,10 @@ def test_fly_custom_offsets(capsys):
         (["--offset", "phi"], "expected NAME=VALUE"),
         (["--duration", "-1"], "'-1': duration must be a whole number of 0.02 s controller samples (at least one)"),
         (["--duration", "0.03"], "'0.03': duration must be a whole number of 0.02 s controller samples"),
-        (["--duration", "nan"], "'nan': duration must be a whole number"),
+        (["--duration", "nan"], "'nan': duration [s] must be a finite number, got nan"),
         (["--duration", "0.01"], "controller samples (at least one), got 0.01 s"),
         (["--offset", "phi=1", "--offset", "phi=2"], "phi is given more than once"),
-        (["--case", "11"], "invalid choice: 11"),
+        (["--case", "11"], "must be at most 10, got '11'"),
         (["--case", "8", "--offset", "u=1"], "not allowed with argument"),
         (["--params", "/nonexistent/heli.toml"], "/nonexistent/heli.toml: cannot read parameter file"),
     ],
@@ -238,11 +239,12 @@ def test_the_installed_console_script_runs(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_fly_reports_a_diverging_flight_instead_of_a_traceback(capsys):
-    """An impossible start (w = 1e4 m/s) ends in a one-line message and exit status 1."""
-    assert cli.main(["fly", "--headless", "--offset", "w=1e4", "--duration", "0.2"]) == 1
+def test_fly_reports_a_failed_flight_instead_of_a_traceback(capsys):
+    """A flight that fails (it sinks at 10 m/s onto the ground 1 m below) ends in a one-line message and exit status 1."""
+    assert cli.main(["fly", "--headless", "--hold", "--height", "1", "--offset", "w=10", "--duration", "1"]) == 1
     error = capsys.readouterr().err
-    assert error.startswith("mjheli fly: the mujoco flight failed:") and "diverged" in error
+    assert error.startswith("mjheli fly: the mujoco flight failed:") and "reached the ground" in error
+    assert len(error.splitlines()) == 1
 
 
 @pytest.mark.parametrize(
@@ -350,3 +352,32 @@ def test_fly_refuses_bad_conditions_before_flying(arguments, message, capsys):
         cli.main(["fly", "--headless", *arguments])
     assert exit_info.value.code == 2
     assert re.search(message, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("arguments, seconds, completed", [
+    (["--square", "2"], 14, "path completed: 100% of 8 m at up to 2 m/s"),  # 8 m at 2 m/s, and 10 s to settle
+    (["--waypoints", "3,4,0;3,4,-2", "--speed", "1"], 17, "path completed: 100% of 2 m at up to 1 m/s"),  # 5 m there, 2 m on
+])
+def test_a_path_is_flown_for_its_length_at_the_speed_and_summarised_by_it(arguments, seconds, completed, capsys):
+    """--square and --waypoints without --duration fly the path's length at --speed plus 10 s to settle, and
+    the summary tells how much of the path was flown and how close, instead of a time to hover."""
+    assert cli.main(["fly", "--headless", *arguments]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"mjheli fly: hover start, derived design, {seconds} s on the MuJoCo plant")
+    assert f"\n  {completed}\n" in out and "time to hover" not in out
+    assert re.search(r"\n  cross-track error: 95th percentile [0-9.]+ m, largest [0-9.]+ m", out), out
+
+
+def test_a_path_cut_short_by_duration_says_how_much_of_it_was_flown(capsys):
+    assert cli.main(["fly", "--headless", "--square", "20", "--duration", "2"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(r"\n  path completed: [1-9]\.\d% of 80 m at up to 2 m/s\n", out), out
+
+
+def test_a_replay_that_never_flew_is_not_compared(capsys):
+    """Case 5 starts at theta = pi/2, the reference model's singularity: its replay holds the start only,
+    so there is no difference to print (it was "0 m/s")."""
+    assert cli.main(["fly", "--headless", "--case", "5", "--duration", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "\n  largest mujoco/reference difference in body velocity: not comparable (the reference replay did not fly)\n" in out
+    assert "reference model recorded up to t = 0 s only" in out

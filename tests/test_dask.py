@@ -1,5 +1,6 @@
 """A campaign on a Dask cluster (two local worker processes) equals the local run bit for bit, also
-when a worker is killed in the middle of it."""
+when a worker is killed in the middle of it; a cluster without workers, or without its scheduler,
+ends the campaign instead of waiting for ever."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ import time
 import pytest
 from distributed import Client, LocalCluster
 
+from mjheli.campaigns import campaign
 from mjheli.campaigns.campaign import Campaign, partial_directory, run_campaign
+from mjheli.errors import ResultsError
 
 CAMPAIGN = Campaign(flights=64, seed=2, designs=("derived", "paper"), duration=4.0, cross_check=0.05, chunk_size=4)
 
@@ -67,3 +70,50 @@ def _run(path, client, errors):
         run_campaign(CAMPAIGN, path, client=client, progress=False)
     except Exception as error:  # handed to the test's thread
         errors.append(error)
+
+
+SHORT = Campaign(flights=8, seed=3, duration=1.0, cross_check=0.0, chunk_size=4)
+
+
+def _one_chunk_done(path, monkeypatch):
+    """SHORT run here until its first chunk is on disk, then interrupted."""
+    real = campaign.fly_chunk
+    with monkeypatch.context() as patch:
+        patch.setattr(campaign, "fly_chunk", lambda task: real(task) if task.index == 0 else _interrupt())
+        with pytest.raises(KeyboardInterrupt):
+            run_campaign(SHORT, path, progress=False)
+
+
+def _interrupt():
+    raise KeyboardInterrupt
+
+
+def test_a_cluster_without_workers_gives_up_keeping_the_finished_chunks(tmp_path, monkeypatch):
+    """All workers gone (here: none started) used to wait for ever: after DASK_PATIENCE_S without a
+    worker the campaign stops with one line, and the chunk flown before resumes."""
+    path = tmp_path / "alone.parquet"
+    _one_chunk_done(path, monkeypatch)
+    monkeypatch.setattr(campaign, "DASK_PATIENCE_S", 2.0)
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster, Client(cluster) as alone:
+        started = time.monotonic()
+        with pytest.raises(ResultsError, match=rf"the Dask scheduler {cluster.scheduler_address} has had no worker for 2 s; "
+                           rf"the finished chunks are kept in {partial_directory(path)}: run the same campaign again to resume"):
+            run_campaign(SHORT, path, client=alone, progress=False)
+        assert time.monotonic() - started < 30
+    assert sorted(p.name for p in partial_directory(path).glob("chunk-*")) == ["chunk-000000.json", "chunk-000000.parquet"]
+    whole = tmp_path / "whole.parquet"
+    run_campaign(SHORT, whole, progress=False)
+    run_campaign(SHORT, path, progress=False)
+    assert path.read_bytes() == whole.read_bytes()
+
+
+def test_a_lost_scheduler_ends_the_campaign_in_one_line(tmp_path, monkeypatch):
+    path = tmp_path / "lost.parquet"
+    _one_chunk_done(path, monkeypatch)
+    cluster = LocalCluster(n_workers=0, processes=False, dashboard_address=":0")
+    with Client(cluster) as orphan:
+        threading.Timer(1.0, cluster.close).start()  # the scheduler goes while the chunks wait for a worker
+        with pytest.raises(ResultsError, match=rf"lost the Dask scheduler {cluster.scheduler_address}; the finished chunks are "
+                           rf"kept in {partial_directory(path)}"):
+            run_campaign(SHORT, path, client=orphan, progress=False)
+    assert (partial_directory(path) / "chunk-000000.parquet").exists()

@@ -288,6 +288,22 @@ def test_replace_validates():
     assert mjheli.R50.replace(m=2.0).m == 2.0
 
 
+def test_replace_refuses_what_is_not_a_field_or_an_option():
+    """A misspelt field is a ParameterError naming it (it was a TypeError); options may be replaced."""
+    with pytest.raises(mjheli.ParameterError, match="cannot replace 'mass', 'source': not a parameter-file option or field"):
+        R50.replace(mass=50.0, source="elsewhere")
+    assert R50.replace(tail_rotor="ideal") == R50
+
+
+def test_an_integer_entry_is_the_float_it_names(tmp_path):
+    """TOML integers (`m = [44, "kg"]`) read as floats; one beyond the float range is refused (see test_bad_arguments)."""
+    entries = _entries(mjheli.R50)
+    entries["m"], entries["B"] = [44, "kg"], [2, "1"]
+    params = load_params(write_params(tmp_path / "integers.toml", entries))
+    assert params.m == 44.0 and type(params.m) is float and type(params.B) is float
+    assert params.replace(m=R50.m) == R50
+
+
 def test_the_source_says_where_the_numbers_come_from(tmp_path):
     path = tmp_path / "copy.toml"
     path.write_text((MODEL_DIR / "r50.toml").read_text())

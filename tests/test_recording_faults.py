@@ -93,13 +93,13 @@ def _free_port() -> int:
     ],
 )
 def test_unwritable_save_paths_are_refused_before_the_flight(target, reason, tmp_path, monkeypatch, capsys):
-    """One line on stderr naming the path and why, exit status 1, nothing flown or written."""
+    """One line on stderr naming the path and why, exit status 2, nothing flown or written."""
     if target.startswith("/") and not Path(target).parent.is_dir():
         pytest.skip(f"{Path(target).parent} does not exist here")
     monkeypatch.chdir(tmp_path)
     (tmp_path / "somefile").write_bytes(b"")
     monkeypatch.setattr(cli, "fly", lambda *a, **k: pytest.fail("flew although the recording cannot be written"))
-    assert cli.main([*FLY, "--save", target]) == 1
+    assert cli.main([*FLY, "--save", target]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""
     assert len(captured.err.splitlines()) == 1, captured.err
@@ -111,7 +111,7 @@ def test_a_read_only_directory_is_refused(tmp_path, monkeypatch, capsys):
     """Root may write anywhere, so read-only is os.access saying no: refused the same way."""
     monkeypatch.setattr(os, "access", lambda path, mode, **k: Path(path) != tmp_path)
     monkeypatch.setattr(cli, "fly", lambda *a, **k: pytest.fail("flew although the recording cannot be written"))
-    assert cli.main([*FLY, "--save", str(tmp_path / "x.rrd")]) == 1
+    assert cli.main([*FLY, "--save", str(tmp_path / "x.rrd")]) == 2
     assert f"directory {tmp_path} is not writable" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
@@ -218,18 +218,19 @@ def test_a_killed_write_leaves_the_previous_file_intact(killed_while, tmp_path):
 
 
 def test_a_failed_flight_says_no_recording_was_written(tmp_path, monkeypatch, capsys):
-    """`fly --offset w=1e4 --save F` diverges: it says so, says no recording was written and that
-    the older F was left untouched (bit-identical); without an older file, none appears."""
+    """`fly --hold --height 1 --offset w=10 --save F` sinks onto the ground: it says so, says no recording
+    was written and that the older F was left untouched (bit-identical); without an older file, none appears."""
     monkeypatch.chdir(tmp_path)
     target = tmp_path / "f.rrd"
     target.write_bytes(PREVIOUS)
-    assert cli.main(["fly", "--offset", "w=1e4", "--duration", "0.2", "--save", str(target)]) == 1
+    failing = ["fly", "--hold", "--height", "1", "--offset", "w=10", "--duration", "1"]
+    assert cli.main([*failing, "--save", str(target)]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("mjheli fly: the mujoco flight failed:") and "diverged" in err
+    assert err.startswith("mjheli fly: the mujoco flight failed:") and "reached the ground" in err
     assert err.rstrip().endswith(f"mjheli fly: no recording was written; the older {target} was left untouched")
     assert target.read_bytes() == PREVIOUS
     target.unlink()
-    assert cli.main(["fly", "--offset", "w=1e4", "--duration", "0.2"]) == 1
+    assert cli.main(failing) == 1
     assert capsys.readouterr().err.rstrip().endswith("mjheli fly: no recording was written")
     assert list(tmp_path.iterdir()) == []
 

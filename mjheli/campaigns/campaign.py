@@ -9,25 +9,37 @@ The sample (`mjheli.campaigns.envelope`) is drawn once from the seed; the flight
 depends on nothing but its own rows, so the file is the same bit for bit whether the chunks ran
 here one after the other or on any number of Dask workers (`client=`).
 
-Finished chunks are written at once, each whole or not at all, to ``<out>.partial/``; running
-the same campaign again skips them, and the complete file is written (atomically) from the
-chunks in order, so an interrupted and resumed campaign gives the identical file. A
-``.partial`` directory of another campaign is refused, never mixed in or deleted.
+Finished chunks are written at once, each whole or not at all, to ``<out>.partial/``, each after
+its record (SHA-256, rows, flights); running the same campaign again skips those that match their
+record and hold their flights with every design, sets any other aside (``*.bad``) and flies it
+again, and the complete file is written (atomically) from the chunks in order, then its SHA-256
+(``<out>.sha256``), so an interrupted and resumed campaign gives the identical file and a finished
+one is trusted only with its checksum. A ``.partial`` directory of another campaign is refused,
+never mixed in or deleted, and ``<out>.lock`` keeps a second campaign off the same files.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
+import functools
+import hashlib
 import io
 import json
 import math
-import shutil
-from collections.abc import Iterator
+import os
+import socket
+import time
+import warnings
+from collections.abc import Iterator, Sequence
+from concurrent.futures import CancelledError
 from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from mjheli.campaigns.envelope import SAMPLERS, Envelope, flight_params
@@ -38,7 +50,6 @@ from mjheli.control.controller import SAMPLE_TIME
 from mjheli.control.design import DESIGNS, ControllerDesign, make_design
 from mjheli.control.trim import trim
 from mjheli.errors import (
-    DivergenceError,
     EulerSingularityError,
     GroundError,
     InputError,
@@ -54,11 +65,17 @@ from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.params import R50, Params
 from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, STATE_NAMES, VELOCITY
 from mjheli.plants.registry import make_plant
-from mjheli.recording.files import check_target, replace_whole
+from mjheli.recording.files import check_target, name_max, replace_whole
 
 METADATA_KEY = b"mjheli.campaign"  # the campaign's description, in the Parquet schema metadata
 OUTCOMES = tuple(REASONS)
 _VERSIONS = ("mjheli", "numpy", "numba", "mujoco", "scipy")  # what a flight's bits depend on
+DASK_PATIENCE_S = 60.0  # how long a campaign waits for a Dask cluster without a worker before it gives up
+_DASK_POLL_S = 1.0  # how often it looks, while no chunk finishes
+# The most a campaign flies: a sample of ten million starts is 720 MB, and 1e9 s of flight is
+# about a week of a compiled batch on a 2-core machine.
+MAX_FLIGHTS = 10_000_000
+MAX_FLIGHT_TIME_S = 1e9  # flights x designs x duration
 
 
 def software() -> dict[str, str]:
@@ -71,7 +88,11 @@ class Campaign:
     """What a campaign flies: `flights` starts drawn from `envelope` by `sampler` with `seed`,
     each flown for `duration` s with every design in `designs` (made once for the nominal
     `params`, which the flights' spreads scale); `cross_check` is the share of flights flown again
-    on the MuJoCo plant. `chunk_size` flights make one task and one file of partial results."""
+    on the MuJoCo plant. `chunk_size` flights make one task and one file of partial results.
+    With `height`, every flight starts that many m above flat ground (z = height is the ground,
+    NED z down) and one that comes down to it ends there, `ground`; without it, flights in still
+    air have no ground (the report's conditions) and flights in real conditions have the mission
+    loop's, `Conditions().height` below the start (`ground_height`)."""
 
     flights: int
     seed: int = 1
@@ -82,9 +103,10 @@ class Campaign:
     cross_check: float = 0.01
     chunk_size: int = 250
     params: Params = R50
-    turbulence: str | None = None  # a severity of mjheli.conditions.turbulence: every flight in Dryden turbulence, its own seed
+    turbulence: str | None = None  # a severity of mjheli.conditions.turbulence, or "wind": its intensity from the flight's own wind
     sensors: str | None = None  # a sensor preset or file (mjheli.conditions.sensors): every flight measured through them, its own seed
     servos: bool = False  # every flight through the typical servos of mjheli.conditions.flight_conditions.Servos
+    height: float | None = None  # m above the ground at the start (z = 0), as `mjheli fly --height`
 
     def __post_init__(self) -> None:
         for name in ("flights", "seed", "chunk_size"):
@@ -102,13 +124,32 @@ class Campaign:
         object.__setattr__(self, "duration", checked_duration(self.duration))
         if not (isinstance(self.cross_check, (int, float)) and 0.0 <= self.cross_check <= 1.0):
             raise InputError(f"cross_check is a share of the flights between 0 and 1, got {self.cross_check!r}")
-        if self.turbulence is not None:
+        if self.flights > MAX_FLIGHTS:
+            raise InputError(f"flights = {self.flights:,} is more than the {MAX_FLIGHTS:,} a campaign flies")
+        flight_time = self.flights * len(self.designs) * self.duration
+        if flight_time > MAX_FLIGHT_TIME_S:
+            raise InputError(f"{self.flights:,} flights x {len(self.designs)} design(s) x {self.duration:g} s is {flight_time:.3g} s of "
+                             f"flight, more than the {MAX_FLIGHT_TIME_S:.0e} s a campaign flies: fly fewer or shorter flights")
+        if self.height is not None:
+            object.__setattr__(self, "height", Conditions(height=self.height).height)  # refuses one that is not positive
+        lowest = self.envelope.start.get("z", (0.0, 0.0))[1]  # the lowest start (NED z down, trim at z = 0)
+        if self.ground_height is not None and lowest >= self.ground_height:
+            raise InputError(f"start offsets of z up to {lowest:g} m reach the ground, {self.ground_height:g} m below the start: "
+                             "keep the z range below the height, or start higher")
+        if self.turbulence not in (None, "wind"):
             w20_of(self.turbulence)
         if self.sensors is not None:
             try:
                 sensor_spec(self.sensors)  # refuses an unknown preset or a bad file before anything flies
             except ParameterError as error:
                 raise InputError(f"sensors: {error}") from None
+
+    @property
+    def ground_height(self) -> float | None:
+        """How far below the start the flights' ground is [m], None for none."""
+        if self.height is not None:
+            return self.height
+        return Conditions().height if self.real_conditions else None
 
     @property
     def real_conditions(self) -> bool:
@@ -125,8 +166,9 @@ class Campaign:
         speed, direction = chosen["wind_speed"], chosen["wind_direction"]
         conditions = tuple(
             Conditions(wind=Wind(float(speed[i] * math.cos(direction[i])), float(speed[i] * math.sin(direction[i])), 0.0),
-                       turbulence=None if self.turbulence is None else Turbulence(self.turbulence, seed=int(seeds[i, 0])),
-                       servos=Servos() if self.servos else None)
+                       turbulence=None if self.turbulence is None else
+                       Turbulence(None if self.turbulence == "wind" else self.turbulence, seed=int(seeds[i, 0])),
+                       servos=Servos() if self.servos else None, height=self.ground_height)
             for i in range(self.flights)
         )
         return conditions, seeds
@@ -136,7 +178,7 @@ class Campaign:
             "flights": self.flights, "seed": self.seed, "sampler": self.sampler, "envelope": self.envelope.to_dict(),
             "designs": list(self.designs), "duration": self.duration, "cross_check": self.cross_check,
             "chunk_size": self.chunk_size, "params": self.params.fields(), "software": software(),
-            "turbulence": self.turbulence, "sensors": self.sensors, "servos": self.servos,
+            "turbulence": self.turbulence, "sensors": self.sensors, "servos": self.servos, "height": self.height,
         }
 
     @property
@@ -173,6 +215,7 @@ class ChunkTask:
     params: tuple[Params, ...]  # one per flight
     designs: tuple[ControllerDesign, ...]
     duration: float
+    height: float | None  # m above the ground at the start, None for no ground
     cross_check: np.ndarray  # (n,) bool, flown again on the MuJoCo plant
     columns: tuple[str, ...]  # names of the sample columns
     software: dict[str, str]  # the versions the client runs
@@ -201,12 +244,15 @@ def _tasks(campaign: Campaign, skip: set[int]) -> Iterator[ChunkTask]:
             continue
         rows = slice(index * campaign.chunk_size, min((index + 1) * campaign.chunk_size, campaign.flights))
         yield ChunkTask(index, np.arange(campaign.flights)[rows], values[rows], starts[rows], params[rows], designs,
-                        campaign.duration, checked[rows], columns, versions,
+                        campaign.duration, campaign.ground_height, checked[rows], columns, versions,
                         None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows])
 
 
-def _reason(outcome: str, failed_at: float, final: np.ndarray) -> str:
-    """The outcome in words, with when a failed flight stopped or how far from hover a flight ended."""
+def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarray) -> str:
+    """The outcome in words, with when a failed flight stopped (and how fast one came down to the
+    ground) or how far from hover a flight ended."""
+    if outcome == "ground":
+        return f"{REASONS[outcome]} at t = {failed_at:.2f} s, descending at {impact_speed:.2f} m/s"
     if outcome in ("diverged", "rotor", "singular"):
         return f"{REASONS[outcome]} at t = {failed_at:.2f} s"
     if outcome == "never":
@@ -216,41 +262,76 @@ def _reason(outcome: str, failed_at: float, final: np.ndarray) -> str:
     return REASONS[outcome]
 
 
-_OUTCOME_OF = ((GroundError, "diverged"), (DivergenceError, "diverged"), (EulerSingularityError, "singular"),
-               (RotorConvergenceError, "rotor"))
+# The outcome of a flight in real conditions that raised one of these; any other error of one
+# flight (a state that stopped being finite, ...) is "diverged".
+_OUTCOME_OF = ((GroundError, "ground"), (EulerSingularityError, "singular"), (RotorConvergenceError, "rotor"))
 
 
-def _fly_missions(task: ChunkTask, design: ControllerDesign, indices: np.ndarray, plant_name: str) -> BatchResult:
+def _fly_missions(task: ChunkTask, design: ControllerDesign, indices: np.ndarray, plant_name: str,
+                  record: Sequence[int] = ()) -> BatchResult:
     """The chunk's flights `indices` in their real conditions, one by one through `fly_mission`,
-    summarised as `fly_batch` summarises a compiled batch."""
+    summarised as `fly_batch` summarises a compiled batch; one flight's error is its outcome, and
+    the others fly on. `record` (positions in `indices`) keeps those flights' trajectories, a
+    failed one flown again up to its last recorded sample."""
     n = len(indices)
-    outcome, hover, failed_at = [], np.full(n, np.nan), np.full(n, np.nan)
+    outcome, hover, failed_at, impact_speed = [], np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     largest, saturation, final = np.zeros((n, N_STATES)), np.full((n, len(INPUT_NAMES)), np.nan), np.zeros((n, N_STATES))
+    trajectories = {}
     for j, i in enumerate(indices):
+        flown = functools.partial(fly_mission, controller=controller_for(design, task.params[i], task.sensors),
+                                  initial_state=task.starts[i], conditions=task.conditions[i], sensors=task.sensors,
+                                  sensor_seed=int(task.seeds[i, 1]))
         plant = make_plant(plant_name, task.params[i])
-        controller = controller_for(design, task.params[i], task.sensors)
         try:
-            flight = fly_mission(plant, controller, task.starts[i], task.duration, conditions=task.conditions[i],
-                                 sensors=task.sensors, sensor_seed=int(task.seeds[i, 1]))
+            flight = flown(plant, duration=task.duration)
         except MjheliError as error:
-            kind = next((name for cls, name in _OUTCOME_OF if isinstance(error, cls)), None)
-            if kind is None:
-                raise
-            outcome.append(kind)
-            failed_at[j] = math.floor(plant.time / SAMPLE_TIME + 1e-9) * SAMPLE_TIME
+            outcome.append(next((name for cls, name in _OUTCOME_OF if isinstance(error, cls)), "diverged"))
+            row = math.floor(plant.time / SAMPLE_TIME + 1e-9)
+            failed_at[j] = row * SAMPLE_TIME
             largest[j], final[j] = np.abs(plant.state), plant.state
+            if isinstance(error, GroundError):
+                impact_speed[j] = error.speed
+                row -= 1  # the sample at the ground is not recorded
+            if j in record and row >= 1:
+                with contextlib.suppress(MjheliError):  # it failed before its next sample: nothing more to record
+                    trajectories[j] = flown(make_plant(plant_name, task.params[i]), duration=row * SAMPLE_TIME)
             continue
         time = time_to_hover(flight)
         outcome.append("never" if time is None else "hover")
         hover[j] = np.nan if time is None else time
         largest[j], final[j] = np.abs(flight.state).max(axis=0), flight.state[-1]
         saturation[j] = list(saturation_share(flight).values())
-    return BatchResult(tuple(outcome), hover, failed_at, largest, saturation, final, {})
+        if j in record:
+            trajectories[j] = flight
+    return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories)
+
+
+def _flown(task: ChunkTask, design: ControllerDesign, indices: np.ndarray, plant_name: str,
+           record: Sequence[int] = ()) -> BatchResult:
+    """The chunk's flights `indices` on `plant_name` as the campaign flies them: a compiled batch in
+    still air, one by one in real conditions."""
+    if task.conditions is None:
+        return fly_batch(task.starts[indices], task.duration, design, [task.params[i] for i in indices], plant=plant_name,
+                         record=record, height=task.height)
+    return _fly_missions(task, design, indices, plant_name, record)
+
+
+def _replaced(result: BatchResult, flights: np.ndarray, other: BatchResult) -> BatchResult:
+    """`result` with its `flights` replaced by `other`, which flew them in that order."""
+    outcome = list(result.outcome)
+    for j, i in enumerate(flights):
+        outcome[i] = other.outcome[j]
+    arrays = {}
+    for name in ("time_to_hover", "failed_at", "impact_speed", "largest", "saturation", "final"):
+        arrays[name] = getattr(result, name).copy()
+        arrays[name][flights] = getattr(other, name)
+    return dataclasses.replace(result, outcome=tuple(outcome), **arrays)
 
 
 def fly_chunk(task: ChunkTask) -> pa.Table:
     """The chunk's rows, flight-major then design: its flights on the reference model for each
-    design, and the cross-checked ones again on the MuJoCo plant."""
+    design, those that met the reference model's Euler singularity judged by their flight on the
+    MuJoCo plant instead (which has none), and the cross-checked ones again on the MuJoCo plant."""
     here = software()
     if here != task.software:
         raise ResultsError(f"this worker runs {here}, the campaign {task.software}: the flights would not be the same bits; "
@@ -259,26 +340,30 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
     checked = np.flatnonzero(task.cross_check)
     everyone = np.arange(len(task.flights))
     for design in task.designs:
-        if task.conditions is None:
-            result = fly_batch(task.starts, task.duration, design, list(task.params))
-        else:
-            result = _fly_missions(task, design, everyone, "reference")
+        reference = _flown(task, design, everyone, "reference")
+        singular = np.flatnonzero(np.array(reference.outcome) == "singular")
+        result = _replaced(reference, singular, _flown(task, design, singular, "mujoco")) if len(singular) else reference
+        reasons = [_reason(*flight) for flight in zip(result.outcome, result.failed_at, result.impact_speed, result.final)]
+        judged_by = ["reference"] * len(task.flights)
+        for i in singular:
+            met = reference.failed_at[i]
+            reasons[i] += f"; on the MuJoCo plant, as the reference model met the 3-2-1 Euler singularity at t = {met:.2f} s"
+            judged_by[i] = "mujoco"
         mujoco_outcome = [None] * len(task.flights)
         mujoco_time = np.full(len(task.flights), np.nan)
         if len(checked):
-            if task.conditions is None:
-                again = fly_batch(task.starts[checked], task.duration, design, [task.params[i] for i in checked], plant="mujoco")
-            else:
-                again = _fly_missions(task, design, checked, "mujoco")
+            again = _flown(task, design, checked, "mujoco")
             for j, i in enumerate(checked):
                 mujoco_outcome[i], mujoco_time[i] = again.outcome[j], again.time_to_hover[j]
         columns = {"flight": pa.array(task.flights, pa.int64()), "design": pa.array([design.name] * len(task.flights))}
         columns |= {name: task.samples[:, k] for k, name in enumerate(task.columns)}
         columns |= {
             "outcome": pa.array(result.outcome),
-            "reason": pa.array([_reason(o, t, f) for o, t, f in zip(result.outcome, result.failed_at, result.final)]),
+            "reason": pa.array(reasons),
+            "judged_by": pa.array(judged_by),
             "time_to_hover": pa.array(result.time_to_hover, from_pandas=True),  # NaN -> null
             "failed_at": pa.array(result.failed_at, from_pandas=True),
+            "impact_speed": pa.array(result.impact_speed, from_pandas=True),
         }
         columns |= {f"largest_{name}": result.largest[:, k] for k, name in enumerate(STATE_NAMES)}
         columns |= {f"saturation_{name}": result.saturation[:, k] for k, name in enumerate(INPUT_NAMES)}
@@ -292,6 +377,28 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
     table = pa.concat_tables(parts)
     order = np.lexsort((np.repeat(np.arange(len(parts)), len(task.flights)), table["flight"].to_numpy()))
     return table.take(pa.array(order))
+
+
+def fly_again(campaign: Campaign, wanted: Sequence[tuple[int, str, str]]) -> list[tuple[Params, BatchResult]]:
+    """Flights of `campaign` flown again and recorded exactly as the campaign flew them (their
+    parameters, conditions, turbulence and sensor seeds, sensors, servos, design, duration and
+    height): for each (flight number, design, plant) the flight's parameters and its one-flight
+    result, whose `trajectories[0]` is the flight up to where it ended (none if it failed in its
+    first sample)."""
+    chunks = {flight // campaign.chunk_size for flight, _, _ in wanted}
+    tasks = {task.index: task for task in _tasks(campaign, set(range(campaign.chunks)) - chunks)}
+    flown = []
+    for flight, design, plant in wanted:
+        task = tasks[flight // campaign.chunk_size]
+        index = flight - int(task.flights[0])
+        made = next(d for d in task.designs if d.name == design)
+        flown.append((task.params[index], _flown(task, made, np.array([index]), plant, record=[0])))
+    return flown
+
+
+class CampaignWarning(UserWarning):
+    """Something about a campaign's files that was mended, not refused: partial results that could
+    not be trusted, set aside and flown again, or the lock of a process that was killed, taken over."""
 
 
 def _parquet_bytes(table: pa.Table) -> bytes:
@@ -311,26 +418,125 @@ def _readable(expected_rows: int):
     return verify
 
 
-def _write(path: Path, table: pa.Table) -> None:
-    """`table` as a Parquet file at `path`, whole or not at all."""
+def _write(path: Path, data: bytes, verify) -> None:
+    """`data` into `path`, whole or not at all (`files.replace_whole`), checked by `verify`."""
     try:
-        replace_whole(path, _parquet_bytes(table), verify=_readable(table.num_rows))
+        replace_whole(path, data, verify=verify)
     except ResultsError:
         raise
     except OSError as error:
         raise ResultsError(f"cannot write the results {path}: {error.strerror or error}") from error
 
 
+def _write_text(path: Path, text: str) -> None:
+    """`text` into `path`, whole or not at all: a full disk leaves the older file or none, never a short one."""
+    data = text.encode()
+
+    def verify(temporary: str) -> None:
+        if Path(temporary).read_bytes() != data:
+            raise ResultsError(f"{path} does not read back as it was written")
+
+    _write(path, data, verify)
+
+
+def _sha256(path: Path) -> str:
+    with path.open("rb") as file:
+        return hashlib.file_digest(file, "sha256").hexdigest()
+
+
 def partial_directory(out: Path) -> Path:
     return out.with_name(out.name + ".partial")
+
+
+def checksum_path(out: Path) -> Path:
+    """Where the SHA-256 of a finished results file is kept, as `sha256sum` writes it (`sha256sum -c` checks it)."""
+    return out.with_name(out.name + ".sha256")
+
+
+def lock_path(out: Path) -> Path:
+    """The file a running campaign holds locked while it writes `out` and its partial results."""
+    return out.with_name(out.name + ".lock")
 
 
 def _chunk_path(directory: Path, index: int) -> Path:
     return directory / f"chunk-{index:06d}.parquet"
 
 
+def _record_path(directory: Path, index: int) -> Path:
+    """A chunk's record: the SHA-256, rows and flights of its file, written before the file itself."""
+    return directory / f"chunk-{index:06d}.json"
+
+
+def _chunk_flights(campaign: Campaign, index: int) -> np.ndarray:
+    return np.arange(index * campaign.chunk_size, min((index + 1) * campaign.chunk_size, campaign.flights))
+
+
+def _key(description: dict) -> str:
+    """A digest of the campaign's description: a chunk's record names the campaign it belongs to."""
+    return hashlib.sha256(json.dumps(description, sort_keys=True).encode()).hexdigest()
+
+
+def _record(campaign: Campaign, index: int, key: str) -> dict:
+    """What a chunk's record says, less the file's SHA-256."""
+    flights = _chunk_flights(campaign, index)
+    return {"campaign": key, "rows": len(flights) * len(campaign.designs), "flights": [int(flights[0]), int(flights[-1])]}
+
+
+def _rows_fault(table: pa.Table, flights: np.ndarray, designs: tuple[str, ...]) -> str | None:
+    """What keeps `table` from being the rows of `flights` x `designs` (flight-major, then the
+    designs in order, each pair once), or None."""
+    expected = len(flights) * len(designs)
+    if table.num_rows != expected:
+        return f"it holds {table.num_rows} rows, not {expected} ({len(flights)} flights x {len(designs)} designs)"
+    if "flight" not in table.column_names or "design" not in table.column_names:
+        return "it has no flight or design column"
+    flight = table["flight"].fill_null(-1).to_numpy()
+    design = pc.index_in(table["design"], value_set=pa.array(designs)).fill_null(-1).to_numpy()
+    if not (np.array_equal(flight, np.repeat(flights, len(designs)))
+            and np.array_equal(design, np.tile(np.arange(len(designs)), len(flights)))):
+        return f"its rows are not flights {flights[0]}-{flights[-1]}, each once with every design"
+    return None
+
+
+def _trusted_chunk(directory: Path, campaign: Campaign, index: int, key: str) -> pa.Table:
+    """Chunk `index` of the partial results, once its file is the one its record describes and
+    holds the chunk's flights; ResultsError saying what does not match."""
+    try:
+        record = json.loads(_record_path(directory, index).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ResultsError(f"it has no record {_record_path(directory, index).name}") from None
+    except (OSError, ValueError) as error:
+        raise ResultsError(f"its record cannot be read ({error})") from None
+    wanted = _record(campaign, index, key)
+    differ = [name for name in wanted if not isinstance(record, dict) or record.get(name) != wanted[name]]
+    if differ:
+        raise ResultsError(f"its record is not this chunk's (it differs in: {', '.join(differ)})")
+    path = _chunk_path(directory, index)
+    if _sha256(path) != record.get("sha256"):
+        raise ResultsError("its SHA-256 is not the one recorded when it was written")
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as error:
+        raise ResultsError(f"it cannot be read ({error})") from None
+    fault = _rows_fault(table, _chunk_flights(campaign, index), campaign.designs)
+    if fault:
+        raise ResultsError(fault)
+    return table
+
+
+def _set_aside(path: Path) -> Path:
+    """Rename `path` to the first free NAME.bad, NAME.bad-2, ...: kept, out of the way."""
+    aside, attempt = path.with_name(path.name + ".bad"), 1
+    while aside.exists():
+        attempt += 1
+        aside = path.with_name(f"{path.name}.bad-{attempt}")
+    path.rename(aside)
+    return aside
+
+
 def _finished_chunks(directory: Path, campaign: Campaign, description: dict) -> dict[int, pa.Table]:
-    """The chunks a partial directory already holds, after checking it is this campaign's."""
+    """The chunks a partial directory holds that can be trusted, after checking it is this
+    campaign's; any other chunk file is set aside (with its record) to be flown again, saying so."""
     key = directory / "campaign.json"
     try:
         held = json.loads(key.read_text(encoding="utf-8"))
@@ -338,83 +544,233 @@ def _finished_chunks(directory: Path, campaign: Campaign, description: dict) -> 
         raise ResultsError(f"{directory} holds partial results that cannot be read ({error}); "
                            "delete it to start the campaign afresh") from None
     if held != description:
-        differ = sorted(name for name in description if held.get(name) != description[name])
+        differ = sorted(name for name in description if not isinstance(held, dict) or held.get(name) != description[name])
         raise ResultsError(f"{directory} holds partial results of another campaign (it differs in: {', '.join(differ)}); "
                            "run that campaign again to finish it, or delete the directory to start this one")
-    finished = {}
+    finished, digest = {}, _key(description)
     for index in range(campaign.chunks):
         path = _chunk_path(directory, index)
-        if path.exists():
+        if not path.exists():
+            continue  # not flown yet (a record without its file: killed between the two writes)
+        try:
+            finished[index] = _trusted_chunk(directory, campaign, index, digest)
+        except ResultsError as fault:
             try:
-                finished[index] = pq.read_table(path)
-            except (OSError, pa.ArrowException) as error:
-                raise ResultsError(f"partial result {path} cannot be read ({error}); delete that file and run the "
-                                   "campaign again to fly its chunk anew") from None
+                aside = [_set_aside(p).name for p in (path, _record_path(directory, index)) if p.exists()]
+            except OSError as error:
+                raise ResultsError(f"partial result {path} cannot be trusted ({fault}) and cannot be set aside "
+                                   f"({error.strerror or error}); move it away and run the campaign again") from None
+            warnings.warn(f"partial result {path} cannot be trusted ({fault}): set aside as {' and '.join(aside)}; "
+                          "flying its chunk again", CampaignWarning, stacklevel=3)
     return finished
 
 
+def _new_partial_directory(directory: Path, description: dict) -> None:
+    """Make the partial directory with the campaign's description in it; on failure, leave none."""
+    try:
+        directory.mkdir()
+    except OSError as error:
+        raise ResultsError(f"cannot keep partial results in {directory}: {error.strerror or error}") from error
+    try:
+        _write_text(directory / "campaign.json", json.dumps(description, indent=1))
+    except ResultsError:
+        with contextlib.suppress(OSError):
+            directory.rmdir()
+        raise
+
+
+def _keep_chunk(directory: Path, campaign: Campaign, index: int, rows: pa.Table, key: str) -> None:
+    """A finished chunk into the partial directory: its record first, then its file, each whole or
+    not at all (a record without its file is a chunk not flown yet)."""
+    data = _parquet_bytes(rows)
+    _write_text(_record_path(directory, index), json.dumps({**_record(campaign, index, key), "sha256": hashlib.sha256(data).hexdigest()}))
+    _write(_chunk_path(directory, index), data, _readable(rows.num_rows))
+
+
+def _remove_partial_directory(directory: Path, campaign: Campaign, target: Path) -> None:
+    """Remove the partial results once `target` holds them all; a directory that holds files set
+    aside (or anyone else's) is kept, saying so."""
+    try:
+        for index in range(campaign.chunks):
+            _chunk_path(directory, index).unlink(missing_ok=True)
+            _record_path(directory, index).unlink(missing_ok=True)
+        (directory / "campaign.json").unlink(missing_ok=True)
+        left = sorted(p.name for p in directory.iterdir())
+        if not left:
+            directory.rmdir()
+    except OSError as error:
+        raise ResultsError(f"the results are complete in {target}, but its partial results in {directory} cannot be "
+                           f"removed ({error.strerror or error}): delete that directory") from None
+    if left:
+        warnings.warn(f"the results are complete; {directory} is kept for what else it holds ({', '.join(left)}): "
+                      "look at it, then delete it", CampaignWarning, stacklevel=3)
+
+
 def completed(out: Path, description: dict) -> pa.Table | None:
-    """The table in `out` if it is this campaign's complete result, else None."""
+    """The table in `out` if it is this campaign's complete result, checked against its SHA-256
+    (`checksum_path`); None where `out` is another file (replaced once this campaign is complete).
+    A file of this campaign that does not match its checksum is a ResultsError."""
     if not out.is_file():
         return None
     try:
         held = json.loads((pq.read_schema(out).metadata or {}).get(METADATA_KEY, b"null"))
     except (OSError, ValueError, pa.ArrowException):
         return None  # not a campaign's results: the file is replaced once this campaign is complete
-    return pq.read_table(out) if held == description else None
+    if held != description:
+        return None
+    checksum = checksum_path(out)
+    try:
+        recorded = checksum.read_text(encoding="utf-8").split()[0]
+    except (OSError, UnicodeDecodeError, IndexError):
+        recorded = None
+    if recorded != _sha256(out):
+        state = "does not match its checksum in" if recorded else "has no readable checksum"
+        raise ResultsError(f"{out} holds this campaign's results but {state} {checksum}, so it may have changed since it "
+                           "was written: delete it and run the campaign again to fly it anew")
+    return pq.read_table(out)
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """Hold `lock_path(out)` while this process writes `out` and its partial results. Another
+    campaign holding it is refused, naming its process; a lock file that nobody holds is the
+    mark of a campaign killed on the way (the system releases a dead process's lock): it is
+    taken over, saying so."""
+    path = lock_path(out)
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as error:
+            raise ResultsError(f"cannot lock the results {out}: {path}: {error.strerror or error}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            holder = _holder(fd)
+            os.close(fd)
+            if isinstance(error, BlockingIOError):
+                raise ResultsError(f"another campaign is writing {out}: {path} is held by {holder}; wait for it to finish, "
+                                   "or stop it") from None
+            raise ResultsError(f"cannot lock the results {out}: {path}: {error.strerror or error}") from None
+        with contextlib.suppress(FileNotFoundError):
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        os.close(fd)  # its holder removed it as this process opened it: lock the new one
+    try:
+        left = os.pread(fd, 4096, 0)
+        if left:
+            warnings.warn(f"taking over {path}, left by {_holder(fd)}, which has stopped", CampaignWarning, stacklevel=4)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps({"pid": os.getpid(), "host": socket.gethostname()}).encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            path.unlink()
+        os.close(fd)
+
+
+def _holder(fd: int) -> str:
+    """The process a lock file names, in words."""
+    try:
+        holder = json.loads(os.pread(fd, 4096, 0))
+        return f"process {int(holder['pid'])} on {holder['host']}"
+    except (OSError, ValueError, TypeError, KeyError):
+        return "another process"
 
 
 def _chunk_results(tasks: list[ChunkTask], client) -> Iterator[tuple[int, pa.Table]]:
     """(chunk index, rows) as chunks finish: here, one after the other, or on a Dask client's
-    workers (a task lost with its worker is run again by Dask's scheduler)."""
+    workers (a task lost with its worker is run again by Dask's scheduler). A cluster that has no
+    worker for DASK_PATIENCE_S, or that lost its scheduler, is a ResultsError."""
     if client is None:
         for task in tasks:
             yield task.index, fly_chunk(task)
         return
-    from distributed import as_completed
+    from distributed import wait
 
+    address = client.scheduler.address  # the client forgets it once it has lost the scheduler
     futures = {client.submit(fly_chunk, task, pure=False): task.index for task in tasks}
+    pending, alone_since = set(futures), None
     try:
-        for future in as_completed(futures):
-            yield futures[future], future.result()
+        while pending:
+            try:
+                done, pending = wait(pending, timeout=_DASK_POLL_S, return_when="FIRST_COMPLETED")
+                finished = [(futures[future], future.result()) for future in done]
+            except TimeoutError:
+                finished = []
+            except CancelledError:  # what Dask makes of every future when the client loses its scheduler
+                raise ResultsError(f"lost the Dask scheduler {address}") from None
+            yield from finished
+            if finished or _workers(client):
+                alone_since = None
+            elif alone_since is None:
+                alone_since = time.monotonic()
+            elif time.monotonic() - alone_since > DASK_PATIENCE_S:
+                raise ResultsError(f"the Dask scheduler {address} has had no worker for {DASK_PATIENCE_S:g} s")
     finally:  # interrupted or failed: the cluster stops flying chunks nobody will write
-        client.cancel(list(futures))
+        with contextlib.suppress(Exception):  # a client that lost its scheduler cannot cancel
+            client.cancel(list(futures))
+
+
+def _workers(client) -> int:
+    """How many workers the client's scheduler has (0 where it cannot say)."""
+    try:
+        return len(client.nthreads())
+    except (OSError, TimeoutError, ValueError):
+        return 0
 
 
 def run_campaign(campaign: Campaign, out: str | Path, *, client=None, progress: bool = True) -> pa.Table:
-    """Fly `campaign` (resuming from ``<out>.partial`` where it stopped) and write `out`; returns
-    the table. `client`: a `distributed.Client` to fly the chunks on its workers. `progress`: a
-    progress bar on stderr while on a terminal (tqdm)."""
+    """Fly `campaign` (resuming from ``<out>.partial`` where it stopped) and write `out`, then its
+    SHA-256 beside it (`checksum_path`); returns the table. `client`: a `distributed.Client` to fly
+    the chunks on its workers. `progress`: a progress bar on stderr while on a terminal (tqdm).
+    Partial results that cannot be trusted are set aside and flown again, with a CampaignWarning."""
     try:
         target = check_target(out, "the results")
     except RecordingError as error:
         raise ResultsError(str(error)) from None
-    description = campaign.description()
-    done = completed(target, description)
-    if done is not None:
-        return done
     directory = partial_directory(target)
-    if directory.exists():
-        finished = _finished_chunks(directory, campaign, description)
-    else:
+    longest = len(os.fsencode(directory.name))  # of the names beside the results: OUT.partial, OUT.sha256, OUT.lock
+    if longest > name_max(target.parent):
+        most = name_max(target.parent) - (longest - len(os.fsencode(target.name)))
+        raise ResultsError(f"cannot write the results to {str(out)!r}: the partial results beside it, {target.name}.partial, would be "
+                           f"a name too long for the file system; give the results a name of at most {most} bytes")
+    description = campaign.description()
+    with _locked(target):
         try:
-            directory.mkdir()
-            (directory / "campaign.json").write_text(json.dumps(description, indent=1), encoding="utf-8")
-        except OSError as error:
-            raise ResultsError(f"cannot keep partial results in {directory}: {error.strerror or error}") from error
-        finished = {}
-    tasks = list(_tasks(campaign, set(finished)))
-    from tqdm import tqdm
+            done = completed(target, description)
+        except ResultsError:
+            if not directory.exists():
+                raise
+            done = None  # written, then killed before its checksum: the partial results write it again
+        if done is not None:
+            return done
+        tasks = list(_tasks(campaign, set()))  # every flight's parameters, and the designs, made before anything is written
+        if directory.exists():
+            finished = _finished_chunks(directory, campaign, description)
+        else:
+            _new_partial_directory(directory, description)
+            finished = {}
+        key = _key(description)
+        from tqdm import tqdm
 
-    total = campaign.flights * len(campaign.designs)
-    with tqdm(total=total, initial=sum(t.num_rows for t in finished.values()), unit="flight", disable=None if progress else True,
-              desc="campaign", smoothing=0.1) as bar:
-        for index, rows in _chunk_results(tasks, client):
-            _write(_chunk_path(directory, index), rows)
-            finished[index] = rows
-            bar.update(rows.num_rows)
-    table = pa.concat_tables([finished[i] for i in range(campaign.chunks)])
-    table = table.replace_schema_metadata({METADATA_KEY: json.dumps(description).encode()})
-    _write(target, table)
-    shutil.rmtree(directory)
+        total = campaign.flights * len(campaign.designs)
+        try:
+            with tqdm(total=total, initial=sum(t.num_rows for t in finished.values()), unit="flight",
+                      disable=None if progress else True, desc="campaign", smoothing=0.1) as bar:
+                for index, rows in _chunk_results([task for task in tasks if task.index not in finished], client):
+                    _keep_chunk(directory, campaign, index, rows, key)
+                    finished[index] = rows
+                    bar.update(rows.num_rows)
+            table = pa.concat_tables([finished[i] for i in range(campaign.chunks)])
+            fault = _rows_fault(table, np.arange(campaign.flights), campaign.designs)
+            if fault:
+                raise ResultsError(f"the campaign's rows are wrong: {fault}")
+            table = table.replace_schema_metadata({METADATA_KEY: json.dumps(description).encode()})
+            data = _parquet_bytes(table)
+            _write(target, data, _readable(table.num_rows))
+            _write_text(checksum_path(target), f"{hashlib.sha256(data).hexdigest()}  {target.name}\n")
+        except ResultsError as error:
+            raise ResultsError(f"{error}; the finished chunks are kept in {directory}: run the same campaign again to "
+                               "resume") from None
+        _remove_partial_directory(directory, campaign, target)
     return table

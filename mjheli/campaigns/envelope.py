@@ -22,13 +22,12 @@ import ast
 import dataclasses
 import math
 import operator
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from mjheli.errors import InputError, ParameterError
-from mjheli.physics.params import LIMIT_FIELDS, UNITS, Params
+from mjheli.physics.params import LIMIT_FIELDS, UNITS, Params, read_toml
 from mjheli.physics.state import STATE_NAMES
 
 SAMPLERS = ("sobol", "lhs", "random")
@@ -38,11 +37,20 @@ DEFAULT_START_RANGES: dict[str, tuple[float, float]] = {
     "p": (-1.0, 1.0), "q": (-1.0, 1.0), "r": (-1.0, 1.0),  # rad/s
 }
 _LIMITS = {name for pair in LIMIT_FIELDS for name in pair}
+# The longest text `parse_number` reads: arithmetic such as "-pi/4 + 0.123456789" fits many times
+# over, and within it no literal overflows a float and no nesting exhausts the parser.
+MAX_NUMBER_LENGTH = 100
 _OPERATORS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv}
 
 
 def parse_number(text: str) -> float:
-    """A finite number written as arithmetic on literals and pi, e.g. "pi/4" or "-0.2"; ValueError otherwise."""
+    """A finite number written as arithmetic on literals and pi, e.g. "pi/4" or "-0.2", in at most
+    MAX_NUMBER_LENGTH characters; InputError (a ValueError) otherwise."""
+    if not isinstance(text, str):
+        raise InputError(f"a number to read must be text such as \"pi/4\", got {text!r}")
+    if len(text) > MAX_NUMBER_LENGTH:
+        raise InputError(f"cannot read {text[:20]!r}... as a number: it is {len(text)} characters long, more than the "
+                         f"{MAX_NUMBER_LENGTH} a number may take")
 
     def value(node: ast.AST) -> float:
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
@@ -58,9 +66,9 @@ def parse_number(text: str) -> float:
     try:
         number = value(ast.parse(text, mode="eval").body)
     except (SyntaxError, ZeroDivisionError, ValueError) as error:
-        raise ValueError(f"cannot read {text!r} as a number: {error}") from None
+        raise InputError(f"cannot read {text!r} as a number: {error}") from None
     if not math.isfinite(number):
-        raise ValueError(f"{text!r} is not a finite number")
+        raise InputError(f"{text!r} is not a finite number")
     return number
 
 
@@ -81,12 +89,25 @@ def _range(entry, where: str) -> tuple[float, float]:
     low, high = _bound(entry[0], where), _bound(entry[1], where)
     if low > high:
         raise InputError(f"{where} = [{low:g}, {high:g}]: low must not exceed high")
+    if not math.isfinite(high - low):  # the samples are low + u * (high - low)
+        raise InputError(f"{where} = [{low:g}, {high:g}]: the range is wider than the floating-point numbers can span")
     return low, high
+
+
+def _within(bounds: tuple[float, float], limits: tuple[float, float], where: str, unit: str) -> None:
+    """Refuse a range that leaves `limits`, stating them."""
+    if bounds[0] < limits[0] or bounds[1] > limits[1]:
+        raise InputError(f"{where} = [{bounds[0]:g}, {bounds[1]:g}] {unit}: it must lie within [{limits[0]:g}, {limits[1]:g}] {unit}")
 
 
 # The conditions a campaign can range over (mjheli.flights.mission), with their units: the steady wind's
 # speed at 20 ft and the azimuth it blows towards (clockwise from north).
 CONDITION_UNITS = {"wind_speed": "m/s", "wind_direction": "rad"}
+# What a range may span: winds up to a storm's (60 m/s, 117 kt), directions and start angles within
+# a turn either way (every heading and attitude is there), spread factors 1 + x up to 10.
+CONDITION_LIMITS = {"wind_speed": (0.0, 60.0), "wind_direction": (-2.0 * math.pi, 2.0 * math.pi)}
+ANGLE_LIMITS = (-2.0 * math.pi, 2.0 * math.pi)
+LARGEST_SPREAD = 9.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,6 +126,8 @@ class Envelope:
             if name not in STATE_NAMES:
                 raise InputError(f"unknown start state {name!r}: the states are {', '.join(STATE_NAMES)}")
             start[name] = _range(entry, f"start range of {name}")
+            if name in ("phi", "theta", "psi"):
+                _within(start[name], ANGLE_LIMITS, f"start range of {name}", "rad")
         parameters = {}
         for name, entry in self.parameters.items():
             if name not in UNITS:
@@ -114,6 +137,9 @@ class Envelope:
             low, high = _range(entry, f"spread of {name}")
             if low <= -1.0:
                 raise InputError(f"spread of {name} = [{low:g}, {high:g}]: a factor 1 + x must stay positive (low > -1)")
+            if high > LARGEST_SPREAD:
+                raise InputError(f"spread of {name} = [{low:g}, {high:g}]: a factor 1 + x of at most {1 + LARGEST_SPREAD:g} "
+                                 f"(high <= {LARGEST_SPREAD:g}) is a spread of one aircraft, not another aircraft")
             parameters[name] = (low, high)
         conditions = {}
         for name, entry in self.conditions.items():
@@ -122,6 +148,7 @@ class Envelope:
             conditions[name] = _range(entry, f"range of {name}")
             if name == "wind_speed" and conditions[name][0] < 0.0:
                 raise InputError(f"range of wind_speed = {list(conditions[name])}: a speed is not negative (turn wind_direction instead)")
+            _within(conditions[name], CONDITION_LIMITS[name], f"range of {name}", CONDITION_UNITS[name])
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "parameters", parameters)
         object.__setattr__(self, "conditions", conditions)
@@ -211,9 +238,9 @@ def load_envelope(path: str | Path) -> Envelope:
     left out; a missing [start] means no start offsets, not the default)."""
     path = Path(path)
     try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-        raise InputError(f"{path}: cannot read the envelope file: {error}") from None
+        document = read_toml(path, "the envelope file")
+    except ParameterError as error:
+        raise InputError(str(error)) from None
     unknown = sorted(set(document) - {"start", "parameters", "conditions"})
     if unknown:
         raise InputError(f"{path}: unknown table(s) {', '.join(unknown)}: an envelope has [start], [parameters] and [conditions]")

@@ -1,5 +1,6 @@
 """What a campaign's table says: recovery per design with its confidence interval, times to
-hover, the MuJoCo cross-check, and the worst flights (as text, and as rerun recordings).
+hover, the failures by kind, the MuJoCo cross-check, and the worst flights (as text, and as
+rerun recordings).
 
 Works on the Parquet table alone (`pyarrow.parquet.read_table(path)`), so a file written on
 another machine or by an older run is summarised the same way.
@@ -19,7 +20,7 @@ from scipy.stats import binomtest
 from mjheli.flights.batch import REASONS
 from mjheli.flights.scenario_table import text_table
 
-SEVERITY = ("diverged", "rotor", "singular", "never")  # worst first; then the slowest recoveries
+SEVERITY = ("diverged", "ground", "rotor", "singular", "never")  # worst first; then the slowest recoveries
 CONFIDENCE = 0.95
 
 
@@ -35,15 +36,19 @@ class DesignSummary:
     recovery_high: float
     median_time_s: float  # of the flights that reached hover; NaN if none did
     p95_time_s: float
-    cross_checked: int  # flights flown again on the MuJoCo plant
+    judged_on_mujoco: int  # flights that met the reference model's Euler singularity, judged by their MuJoCo flight
+    cross_checked: int  # flights judged on the reference model and flown again on the MuJoCo plant
     cross_check_agree: int  # ... whose outcome there was the same
 
 
 def summarise(table: pa.Table) -> list[DesignSummary]:
-    """One summary per design, in the order the designs appear in the table."""
+    """One summary per design, in the order the designs appear in the table. The outcomes are the
+    controller's: a flight the reference model could not fly past its Euler singularity counts
+    as its flight on the MuJoCo plant (`judged_by`); the cross-check compares the others."""
     designs = np.array(table["design"].to_pylist())
     outcomes = np.array(table["outcome"].to_pylist())
     times = table["time_to_hover"].to_numpy(zero_copy_only=False)
+    on_mujoco = np.array(table["judged_by"].to_pylist()) == "mujoco"
     mujoco = np.array(table["mujoco_outcome"].to_pylist(), dtype=object)
     summaries = []
     for design in dict.fromkeys(designs.tolist()):
@@ -52,13 +57,14 @@ def summarise(table: pa.Table) -> list[DesignSummary]:
         recovered = int((outcomes[mine] == "hover").sum())
         interval = binomtest(recovered, flights).proportion_ci(CONFIDENCE, method="exact")
         hover_times = times[mine & (outcomes == "hover")]
-        checked = mine & (mujoco != None)  # noqa: E711 (element-wise on an object array)
+        checked = mine & ~on_mujoco & (mujoco != None)  # noqa: E711 (element-wise on an object array)
         summaries.append(DesignSummary(
             design=design, flights=flights,
             counts={name: int((outcomes[mine] == name).sum()) for name in REASONS},
             recovery=recovered / flights, recovery_low=float(interval.low), recovery_high=float(interval.high),
             median_time_s=float(np.median(hover_times)) if len(hover_times) else math.nan,
             p95_time_s=float(np.percentile(hover_times, 95)) if len(hover_times) else math.nan,
+            judged_on_mujoco=int((mine & on_mujoco).sum()),
             cross_checked=int(checked.sum()), cross_check_agree=int((mujoco[checked] == outcomes[checked]).sum()),
         ))
     return summaries
@@ -82,15 +88,16 @@ def _seconds(value: float) -> str:
 
 def summary_rows(summaries: list[DesignSummary]) -> list[list[str]]:
     """The side-by-side table as cells, header first: design, recovery share with its interval,
-    median and 95th-percentile time to hover, the failures by kind, and the cross-check."""
+    median and 95th-percentile time to hover, the failures by kind, the flights judged on the
+    MuJoCo plant, and the cross-check."""
     header = ["design", "flights", "reach hover", f"{CONFIDENCE:.0%} interval", "median time", "95th percentile", *SEVERITY,
-              "MuJoCo agrees"]
+              "judged on MuJoCo", "MuJoCo agrees"]
     rows = [header]
     for s in summaries:
         rows.append([
             s.design, str(s.flights), f"{s.recovery:.2%}", f"{s.recovery_low:.2%} - {s.recovery_high:.2%}",
             _seconds(s.median_time_s), _seconds(s.p95_time_s), *(str(s.counts[name]) for name in SEVERITY),
-            f"{s.cross_check_agree} of {s.cross_checked}" if s.cross_checked else "-",
+            str(s.judged_on_mujoco), f"{s.cross_check_agree} of {s.cross_checked}" if s.cross_checked else "-",
         ])
     return rows
 
@@ -114,33 +121,59 @@ def format_worst(worst: pa.Table) -> str:
     return "\n".join(lines)
 
 
+def _ending(outcome: str, time_to_hover: float | None, failed_at: float | None) -> str:
+    """An outcome with its time to hover or failure time, e.g. "diverged at 0.72 s"."""
+    when = failed_at if time_to_hover is None else time_to_hover
+    return outcome if when is None else f"{outcome} at {when:.2f} s"
+
+
+def _mismatch(row: dict, again) -> str | None:
+    """How a flight flown again (a one-flight `BatchResult`) ended otherwise than its campaign row
+    says, or None where it reproduces the row's outcome and time."""
+    def known(value: float) -> float | None:
+        return None if math.isnan(value) else float(value)
+
+    flown = (again.outcome[0], known(again.time_to_hover[0]), known(again.failed_at[0]))
+    if flown == (row["outcome"], row["time_to_hover"], row["failed_at"]):
+        return None
+    return (f"flown again it ended {_ending(*flown)}, not {_ending(row['outcome'], row['time_to_hover'], row['failed_at'])} "
+            "as in the campaign")
+
+
 def record_worst(worst: pa.Table, campaign, directory: str | Path) -> list[str]:
-    """Fly each worst flight of `campaign` (a `mjheli.campaigns.campaign.Campaign`) again on the MuJoCo
-    plant closed loop, replay its inputs on the other plants (as `mjheli fly` does) and save one
-    rerun recording per flight in `directory`. Returns a line per flight: the file, or why none
-    was written."""
-    from mjheli.control.controller import HoverController
+    """Fly each worst flight of `campaign` (a `mjheli.campaigns.campaign.Campaign`) again exactly as
+    the campaign flew it (its conditions, seeds, sensors, servos, parameters, design, duration
+    and height, on the plant that judged it), replay its inputs on the other plants (as `mjheli
+    fly` does) and save one rerun recording per flight in `directory`, up to where the flight
+    ended. Returns a line per flight: the file (and, where the flight flown again does not end
+    as its row says, how), or why none was written."""
+    from mjheli.campaigns.campaign import fly_again
+    from mjheli.control.controller import SAMPLE_TIME
     from mjheli.errors import MjheliError
-    from mjheli.flights.flight import fly, replays_on_other_plants
-    from mjheli.plants.registry import make_plant
+    from mjheli.flights.flight import replays_on_other_plants
     from mjheli.recording.flight_recording import save_recording
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    _, starts, params = campaign.flights_to_fly()
-    designs = {design.name: design for design in campaign.made_designs()}
+    rows = worst.to_pylist()
+    flown = fly_again(campaign, [(row["flight"], row["design"], row["judged_by"]) for row in rows])
     lines = []
-    for row in worst.to_pylist():
-        flight, design = row["flight"], row["design"]
+    for row, (params, again) in zip(rows, flown):
+        flight, design, plant = row["flight"], row["design"], row["judged_by"]
+        label = f"  flight {flight} ({design})"
+        trajectory = again.trajectories.get(0)
+        if trajectory is None:
+            lines.append(f"{label}: not recorded: flown again it failed within its first {SAMPLE_TIME:g} s")
+            continue
         path = directory / f"flight-{flight}-{design}.rrd"
-        description = f"campaign flight {flight}, {design} design: {row['outcome']} on the reference model: {row['reason']}"
+        mismatch = _mismatch(row, again)
+        description = f"campaign flight {flight}, {design} design: {row['outcome']} on the {plant} plant: {row['reason']}"
         try:
-            trajectory = fly(make_plant("mujoco", params[flight]), HoverController(designs[design]), starts[flight],
-                             campaign.duration)
-            replays, notes = replays_on_other_plants(trajectory, params[flight])
-            save_recording(trajectory, replays, path, description="\n".join([description, *notes]), params=params[flight])
+            replays, notes = replays_on_other_plants(trajectory, params)
+            text = "\n".join([description, *([] if mismatch is None else [mismatch]), *notes])
+            save_recording(trajectory, replays, path, description=text, params=params)
         except MjheliError as error:
-            lines.append(f"  flight {flight} ({design}): not recorded: {str(error).splitlines()[0]}")
+            lines.append(f"{label}: not recorded: {str(error).splitlines()[0]}")
         else:
-            lines.append(f"  flight {flight} ({design}): {path}")
+            lines.append(f"{label}: {path}" + ("" if mismatch is None else f" ({mismatch})"))
     return lines

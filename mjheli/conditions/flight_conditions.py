@@ -24,21 +24,28 @@ import math
 
 import numpy as np
 
+from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import Dryden, w20_of
 from mjheli.errors import InputError
-from mjheli.physics.state import WIND_SIZE
+from mjheli.physics.state import WIND_SIZE, checked_number
 
 FEET_20 = 6.096  # m, the height at which MIL-F-8785C states the wind that sets the intensity
 MIN_TURBULENCE_AIRSPEED = 1.0  # m/s: frozen turbulence needs the air to move past the aircraft
+# Bounds of the conditions, beyond which they describe no flight of a model helicopter (and the
+# wind profile's power overflows):
+MAX_WIND_SPEED = 60.0  # m/s at the reference height: nearly twice hurricane force (32.7 m/s)
+MAX_SHEAR_EXPONENT = 1.0  # a surface wind's power law: 1/7 over open country, about 0.4 over a city
+MAX_HEIGHT = 1000.0  # m above the ground, for the start and the wind's reference: low-level flight
 
 
-def _finite(value, what: str, *, positive: bool = False, non_negative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value):
-        raise InputError(f"{what} must be a finite number, got {value!r}")
+def _finite(value, what: str, *, positive: bool = False, non_negative: bool = False, at_most: float = math.inf) -> float:
+    value = checked_number(value, what)
     if positive and value <= 0.0:
         raise InputError(f"{what} must be positive, got {value!r}")
     if non_negative and value < 0.0:
         raise InputError(f"{what} must not be negative, got {value!r}")
+    if value > at_most:
+        raise InputError(f"{what} must be at most {at_most:g}, got {value!r}")
     return float(value)
 
 
@@ -57,8 +64,14 @@ class Wind:
     def __post_init__(self) -> None:
         for name in ("north", "east", "down"):
             object.__setattr__(self, name, _finite(getattr(self, name), f"wind {name}"))
-        object.__setattr__(self, "reference_height", _finite(self.reference_height, "wind reference_height", positive=True))
-        object.__setattr__(self, "shear_exponent", _finite(self.shear_exponent, "wind shear_exponent", non_negative=True))
+        speed = math.hypot(self.north, self.east, self.down)
+        if speed > MAX_WIND_SPEED:
+            raise InputError(f"wind ({self.north:g}, {self.east:g}, {self.down:g}) m/s is {speed:.4g} m/s, faster than the "
+                             f"{MAX_WIND_SPEED:g} m/s a flight can meet")
+        object.__setattr__(self, "reference_height", _finite(self.reference_height, "wind reference_height", positive=True,
+                                                             at_most=MAX_HEIGHT))
+        object.__setattr__(self, "shear_exponent", _finite(self.shear_exponent, "wind shear_exponent", non_negative=True,
+                                                           at_most=MAX_SHEAR_EXPONENT))
 
     def at(self, height: float) -> np.ndarray:
         """The wind [m/s, NED] at `height` [m] above the ground (> 0 where the wind varies with height)."""
@@ -147,7 +160,10 @@ class Conditions:
     height: float = 10.0  # m above the ground at z = 0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "height", _finite(self.height, "height", positive=True))
+        object.__setattr__(self, "height", _finite(self.height, "height", positive=True, at_most=MAX_HEIGHT))
+        if self.turbulence is not None and self.height > MAX_TURBULENCE_HEIGHT:
+            raise InputError(f"height = {self.height:g} m is above the {MAX_TURBULENCE_HEIGHT:g} m (1000 ft) where the "
+                             "low-altitude Dryden turbulence of MIL-F-8785C ends: fly lower, or without turbulence")
 
     @property
     def still_air(self) -> bool:

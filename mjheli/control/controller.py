@@ -14,13 +14,17 @@ import math
 import numpy as np
 
 from mjheli.control.design import SAMPLE_TIME, ControllerDesign, make_design
+from mjheli.errors import InputError
 from mjheli.physics.compiled import kernel
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import MEASUREMENT_NAMES, checked_vector
+from mjheli.physics.state import INPUT_NAMES, MEASUREMENT_NAMES, checked_vector
 
 __all__ = ["SAMPLE_TIME", "HoverController"]
 
 _PSI = MEASUREMENT_NAMES.index("psi")
+# The largest |measurement| `update` takes (m/s, rad/s, rad): a thousand times beyond anything a
+# helicopter flies, and small enough that no gain times it overflows (1e308 gave -inf commands).
+MAX_MEASUREMENT = 1e6
 
 
 @kernel
@@ -166,14 +170,20 @@ class HoverController:
         self._started = False
 
     def saturate(self, inputs) -> np.ndarray:
-        """Clip to the actuator ranges of the design's parameter file (Table 9.1)."""
+        """Clip the four finite inputs to the actuator ranges of the design's parameter file (Table 9.1)."""
         limits = self.spec.input_limits
-        return np.clip(np.asarray(inputs, dtype=float), limits[:, 0], limits[:, 1])
+        return np.clip(checked_vector(inputs, INPUT_NAMES, "inputs"), limits[:, 0], limits[:, 1])
 
     def update(self, measurement) -> np.ndarray:
         """One sample (`update_into`): the command u(k), absolute and before saturation, from the
-        measurement at k; then integrators and predictor advance to k + 1."""
+        measurement at k; then integrators and predictor advance to k + 1. A measurement beyond
+        MAX_MEASUREMENT is refused, leaving the controller as it was."""
         y = checked_vector(measurement, MEASUREMENT_NAMES, "measurement")
+        beyond = np.flatnonzero(np.abs(y) > MAX_MEASUREMENT)
+        if beyond.size:
+            entries = ", ".join(f"{MEASUREMENT_NAMES[i]} = {y[i]:.6g}" for i in beyond)
+            raise InputError(f"measurement out of range: {entries}; each entry (m/s, rad/s, rad) must be within "
+                             f"+-{MAX_MEASUREMENT:g}")
         commanded, applied = np.empty(4), np.empty(4)
         update_into(self._arrays, self._x_hat, self._x_i, self._started, y, commanded, applied)
         self._started = True

@@ -23,6 +23,12 @@ import math
 import numpy as np
 
 from mjheli.errors import InputError
+from mjheli.physics.state import checked_number
+
+# How far from the NED origin (where `mjheli.flights.flight.initial_state` starts a flight) a
+# waypoint may lie [m]: a model helicopter's field, and far enough inside the float range that
+# squared distances stay finite.
+MAP_SIZE = 10_000.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,15 +43,24 @@ class Waypoints:
     heading: float | None = None
 
     def __post_init__(self) -> None:
-        points = np.array(self.points, dtype=float)
+        try:
+            points = np.array(self.points, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            points = np.empty((0, 3))  # refused below
         if points.ndim == 1:
             points = points.reshape(1, -1)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0 or not np.isfinite(points).all():
             raise InputError(f"waypoints must be finite NED points, one (north, east, down) row each, got {self.points!r}")
+        distance = [math.hypot(*point) for point in points]  # hypot: no overflow on the way, however far
+        if max(distance) > MAP_SIZE:
+            far = int(np.argmax(distance))
+            raise InputError(f"waypoint ({', '.join(f'{x:.6g}' for x in points[far])}) is {distance[far]:.6g} m from the "
+                             f"origin, beyond the {MAP_SIZE:g} m of the map")
         for name in ("speed", "gain"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise InputError(f"waypoint {name} must be a positive number, got {value!r}")
+            if not checked_number(getattr(self, name), f"waypoint {name}") > 0.0:
+                raise InputError(f"waypoint {name} must be positive, got {getattr(self, name)!r}")
+        if self.heading is not None:
+            checked_number(self.heading, "waypoint heading [rad]")
         object.__setattr__(self, "points", points)
 
     @classmethod
@@ -54,10 +69,17 @@ class Waypoints:
 
     @classmethod
     def square(cls, side: float, start, **options) -> Waypoints:
-        """A square of `side` m flown from `start` north, east, south and west back to `start`."""
+        """A square of `side` m (> 0) flown from `start` north, east, south and west back to `start`."""
+        if not checked_number(side, "a square's side [m]") > 0.0:
+            raise InputError(f"a square's side must be positive, got {side!r} m")
         start = np.array(start, dtype=float)
         corners = [(0, 0), (side, 0), (side, side), (0, side), (0, 0)]
         return cls(np.array([start + np.array([n, e, 0.0]) for n, e in corners]), **options)
+
+    @property
+    def leg_lengths(self) -> np.ndarray:
+        """(k - 1,) length of each leg [m], from one point to the next."""
+        return np.linalg.norm(np.diff(self.points, axis=0), axis=1)
 
 
 class Guidance:
@@ -117,3 +139,19 @@ def path_error(positions: np.ndarray, points: np.ndarray) -> np.ndarray:
         t = np.zeros(len(positions)) if length2 == 0.0 else np.clip((positions - start) @ leg / length2, 0.0, 1.0)
         best = np.minimum(best, np.linalg.norm(positions - (start + t[:, None] * leg), axis=1))
     return best
+
+
+def path_progress(positions: np.ndarray, waypoints: Waypoints) -> float:
+    """How far along the legs of `waypoints` [m] the helicopter got over `positions` (NED, in time
+    order), leg by leg as `Guidance` advances: the completed legs' lengths plus the progress along
+    the leg it was on; all of them once it reached the last point's leg end."""
+    positions = np.asarray(positions, dtype=float)
+    guidance = Guidance(waypoints)
+    for position in positions:
+        guidance.velocity(position)
+    lengths = waypoints.leg_lengths
+    if guidance.holding:
+        return float(lengths.sum())
+    start, end = waypoints.points[guidance.leg], waypoints.points[guidance.leg + 1]
+    along = float(np.dot(positions[-1] - start, end - start)) / lengths[guidance.leg]  # a leg that is not done has length > 0
+    return float(lengths[: guidance.leg].sum()) + min(max(along, 0.0), float(lengths[guidance.leg]))

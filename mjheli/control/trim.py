@@ -29,7 +29,8 @@ def trim(params: Params = R50, *, tolerance: float = 1e-12) -> TrimResult:
 
     Solves the unknowns of `_UNKNOWNS` (with the optional rotor states) so that every derivative
     but the position's vanishes. The tail rotor pushes left, so the trim rolls slightly right and tilts the
-    rotor disc against it; the collective lands on the report's 0.1026 rad.
+    rotor disc against it; the collective lands on the report's 0.1026 rad. Every failure is a
+    TrimError that names the helicopter (`params.label`) and says that no hover trim exists.
     """
     model = ReferenceModel(params)
     unknowns = _UNKNOWNS + optional_states(params)
@@ -49,16 +50,22 @@ def trim(params: Params = R50, *, tolerance: float = 1e-12) -> TrimResult:
     start[U_COL] = 0.1
     if params.blade_element_tail_rotor:  # its still-air thrust grows like pitch^2: no slope at 0
         start[U_PED] = 0.1 * params.u_ped_max
-    solution = least_squares(residual, start, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+    failed = f"no hover trim exists for {params.label}"
+    try:  # a search that fails overflows on its way, quietly: the residual check below judges where it ended
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            solution = least_squares(residual, start, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm")
+            worst = float(np.max(np.abs(residual(solution.x))))
+    except (ValueError, ArithmeticError) as error:  # scipy's on non-finite residuals; the rotor model's own
+        raise TrimError(f"{failed}: the trim search failed ({error}); check the mass, air density and rotor "
+                        "parameters of the file") from None
     state, inputs = assemble(solution.x)
-    worst = float(np.max(np.abs(residual(solution.x))))
     if not worst < tolerance:
         values = ", ".join(f"{name} = {value:.6g}" for name, value in zip(INPUT_NAMES, inputs))
-        raise TrimError(f"hover trim did not converge: largest derivative {worst:.3g} ({values})")
+        raise TrimError(f"{failed}: hover trim did not converge: largest derivative {worst:.3g} ({values})")
     for name, value, (lower, upper) in zip(INPUT_NAMES, inputs, params.input_limits):
         if not lower <= value <= upper:
             raise TrimError(
-                f"this helicopter cannot hover: trim needs {name} = {value:.6g}, outside its actuator range "
+                f"{failed}: this helicopter cannot hover: trim needs {name} = {value:.6g}, outside its actuator range "
                 f"[{lower:g}, {upper:g}] (check the mass, air density and rotor parameters of the file)"
             )
     return TrimResult(inputs=inputs, state=state, residual=worst)

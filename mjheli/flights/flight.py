@@ -7,41 +7,72 @@ outputs every 20 ms and its saturated command is held for the next 20 ms (zero-o
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
 from mjheli.conditions.flight_conditions import ServoBank
 from mjheli.control.controller import SAMPLE_TIME, HoverController
+from mjheli.control.guidance import MAP_SIZE
 from mjheli.control.trim import trim
 from mjheli.errors import InputError, MjheliError, ReplayDivergedError
 from mjheli.flights.closed_loop import HOVER_ANGLE, HOVER_SPEED, MEASURED, fly_reference
 from mjheli.flights.scenarios import SCENARIOS
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, RATES, STATE_NAMES, VELOCITY
+from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, RATES, STATE_NAMES, VELOCITY, checked_number
 from mjheli.plants.reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
 from mjheli.plants.registry import PLANTS, Plant, make_plant
 
 __all__ = [
-    "SCENARIOS", "checked_duration", "fly", "in_hover", "initial_state", "largest_velocity_difference", "make_plant", "replay",
-    "saturation_share", "state_difference", "time_to_hover",
+    "MAX_DURATION", "OFFSET_KINDS", "OFFSET_LIMITS", "SCENARIOS", "checked_duration", "checked_offset", "fly", "in_hover",
+    "initial_state", "largest_velocity_difference", "make_plant", "replay", "saturation_share", "state_difference", "time_to_hover",
 ]
 
 
+MAX_DURATION = 3600.0  # s, the longest flight: beyond an hour a duration is a slip (1e9 s would fly for weeks)
+# The largest offset from hover a start may take, per kind of state, (limit, unit): beyond these a
+# start describes no flight of this helicopter. Table 11.5 goes as far as w = 60 m/s and pi/2.
+OFFSET_KINDS: dict[tuple[str, ...], tuple[float, str]] = {
+    ("x", "y", "z"): (MAP_SIZE, "m"),  # the map of mjheli.control.guidance
+    ("u", "v", "w"): (100.0, "m/s"),
+    ("phi", "theta", "psi"): (math.pi, "rad"),
+    ("p", "q", "r"): (2.0 * math.pi, "rad/s"),  # a turn a second
+    ("beta_CR1s", "beta_CR1c", "beta_1s", "beta_1c", "r_fb"): (math.pi / 2.0, "rad"),  # a blade standing upright
+    ("beta_CR1s_dot", "beta_CR1c_dot"): (100.0, "rad/s"),
+}
+OFFSET_LIMITS: dict[str, tuple[float, str]] = {name: kind for names, kind in OFFSET_KINDS.items() for name in names}
+
+
+def checked_offset(name: str, value) -> float:
+    """One offset of a start from hover: a state name and a finite number within its OFFSET_LIMITS."""
+    if name not in STATE_NAMES:
+        raise InputError(f"unknown state name {name!r}; expected one of {', '.join(STATE_NAMES)}")
+    value = checked_number(value, f"the offset of {name}")
+    limit, unit = OFFSET_LIMITS[name]
+    if abs(value) > limit:
+        raise InputError(f"the offset of {name} = {value:.6g} {unit} is outside [-{limit:.6g}, {limit:.6g}] {unit}, "
+                         "the range of a start from hover")
+    return value
+
 
 def initial_state(offsets: dict[str, float], params: Params = R50) -> np.ndarray:
-    """The hover trim state (N_STATES,) with `offsets` added to the named entries."""
+    """The hover trim state (N_STATES,) with `offsets` added to the named entries (`checked_offset`)."""
+    if not isinstance(offsets, Mapping):
+        raise InputError(f"offsets must be a mapping of state names to numbers, e.g. {{'phi': 0.5}}, got {offsets!r}")
+    checked = {name: checked_offset(name, value) for name, value in offsets.items()}
     state = trim(params).state
-    for name, value in offsets.items():
-        if name not in STATE_NAMES:
-            raise InputError(f"unknown state name {name!r}; expected one of {STATE_NAMES}")
+    for name, value in checked.items():
         state[STATE_NAMES.index(name)] += value
     return state
 
 
-def checked_duration(duration: float) -> float:
-    """A flight's duration [s]: finite and a whole number (>= 1) of controller samples."""
-    samples = duration / SAMPLE_TIME if math.isfinite(duration) else math.nan
+def checked_duration(duration) -> float:
+    """A flight's duration [s]: a whole number (>= 1) of controller samples, at most MAX_DURATION."""
+    duration = checked_number(duration, "duration [s]")
+    if duration > MAX_DURATION:
+        raise InputError(f"duration must be at most {MAX_DURATION:g} s (one hour), got {duration!r} s")
+    samples = duration / SAMPLE_TIME
     if not (samples >= 1.0 - 1e-9 and abs(samples - round(samples)) <= 1e-9):
         raise InputError(
             f"duration must be a whole number of {SAMPLE_TIME} s controller samples (at least one), got {duration!r} s"

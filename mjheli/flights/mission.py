@@ -113,6 +113,11 @@ class Navigation:
         return self._position.copy(), velocity
 
 
+def descent_speed(state: np.ndarray) -> float:
+    """How fast a state moves down [m/s]: the NED z component of its body velocity (negative climbing)."""
+    return float(rotate(body_to_earth(*map(float, state[EULER])), *map(float, state[VELOCITY]))[2])
+
+
 def fly_mission(
     plant: Plant, controller: HoverController, initial_state, duration: float = 30.0, *,
     conditions: Conditions = STILL, sensors: SensorSpec = IDEAL, sensor_seed: int = 0,
@@ -140,8 +145,10 @@ def fly_mission(
     for row in range(n_rows):
         state = plant.state
         if state[POSITION][2] >= conditions.height:
+            speed = descent_speed(state)
             raise GroundError(f"the {plant.name} flight reached the ground ({conditions.height:g} m below the start) at "
-                              f"t = {row * SAMPLE_TIME:.2f} s: the plants fly in free air, so the flight ends there")
+                              f"t = {row * SAMPLE_TIME:.2f} s, descending at {speed:.2f} m/s: the plants fly in free air, "
+                              "so the flight ends there", time=row * SAMPLE_TIME, speed=speed)
         air = air_at(conditions, gusts[row], float(state[POSITION][2]))
         phi, theta, psi = state[EULER]
         velocity_ned = np.array(rotate(body_to_earth(phi, theta, psi), *state[VELOCITY]))

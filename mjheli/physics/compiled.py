@@ -49,22 +49,24 @@ if not _USER_CACHE:  # numba may have been imported before mjheli, with its own 
 KERNEL_CACHE = Path(numba.config.CACHE_DIR)
 
 
-def cache_is_cold(cache: Path = KERNEL_CACHE) -> bool:
-    """True until the kernels have been compiled into the cache once (the first run is slow)."""
-    return not cache.is_dir() or not any(cache.rglob("*.nbi"))
+def cache_is_cold(cache: Path = KERNEL_CACHE, kernel=None) -> bool:
+    """True until the kernels, or the one `kernel`, have been compiled into the cache once (the first run is slow)."""
+    function = getattr(kernel, "py_func", None)  # numba's index of a kernel: MODULE.FUNCTION-LINE.pyXY.nbi
+    pattern = "*.nbi" if function is None else f"{function.__module__.rpartition('.')[2]}.{function.__qualname__}-*.nbi"
+    return not cache.is_dir() or not any(cache.rglob(pattern))
 
 
-def compile_notice(cache: Path = KERNEL_CACHE) -> str | None:
-    """What a command says before its first flight: that the kernels compile once, or that they
-    compile on every run because `cache` cannot be written (numba then caches nothing, silently);
-    None when they are cached."""
+def compile_notice(cache: Path = KERNEL_CACHE, kernel=None) -> str | None:
+    """What a command says before its first flight: that the kernels (or the one `kernel` it flies
+    on) compile once, or that they compile on every run because `cache` cannot be written (numba
+    then caches nothing, silently); None when they are cached."""
     try:
         cache.mkdir(parents=True, exist_ok=True)
         tempfile.TemporaryFile(dir=cache).close()
     except OSError as error:
         return (f"mjheli: the kernel cache {cache} cannot be written ({error.strerror or error}), so the physics kernels "
                 "compile again on every run (about 40 s on a 2-core machine); set MJHELI_CACHE_DIR to a writable folder")
-    if not cache_is_cold(cache):
+    if not cache_is_cold(cache, kernel):
         return None
     return f"mjheli: compiling the physics kernels, once for this machine (about 40 s on a 2-core machine; cached in {cache})"
 

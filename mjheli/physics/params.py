@@ -16,6 +16,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
+import stat
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -181,9 +183,10 @@ class Params:
                 continue
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ParameterError(f"field '{name}' must be a number, got {value!r}")
+            value = float_value(name, value)
             if not math.isfinite(value):
-                raise ParameterError(f"field '{name}' must be finite, got {float(value)}")
-            object.__setattr__(self, name, float(value))
+                raise ParameterError(f"field '{name}' must be finite, got {value}")
+            object.__setattr__(self, name, value)
         for name in _POSITIVE:
             if getattr(self, name) is not None and getattr(self, name) <= 0.0:
                 raise ParameterError(f"field '{name}' must be positive, got {getattr(self, name)}")
@@ -316,6 +319,10 @@ class Params:
     def replace(self, **changes: float | str) -> Params:
         """A copy with some fields changed, validated like any other parameter set; its `source`
         says which fields no longer come from the file."""
+        unknown = [name for name in changes if name not in OPTIONS and name not in UNITS]
+        if unknown:
+            raise ParameterError(f"cannot replace {', '.join(map(repr, unknown))}: not a parameter-file option or field "
+                                 f"(a field of UNITS such as 'm' or 'I_xx', or an option: {', '.join(OPTIONS)})")
         source = f"{self.source}, {', '.join(changes)} changed" if self.source and changes else self.source
         return dataclasses.replace(self, **changes, source=source)
 
@@ -350,12 +357,40 @@ VECTOR_FIELDS = (*UNITS, *_DERIVED, *_RECIPROCALS)
 PARAM_INDEX = {name: index for index, name in enumerate((*VECTOR_FIELDS, *_CODES))}
 
 
+MAX_FILE_SIZE = 1 << 20  # bytes: a parameter, sensor or envelope file is a page of text
+
+
 def read_toml(path: Path, what: str) -> dict:
-    """The TOML document at `path`, or a ParameterError naming the file and saying what it was for."""
+    """The TOML document at `path`, or a ParameterError naming the file and saying what it was for.
+
+    Only a regular file of at most MAX_FILE_SIZE bytes is read: a device such as /dev/zero would
+    be read for ever, and a FIFO blocks until something writes to it."""
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        regular = stat.S_ISREG(os.stat(path).st_mode)
+        if regular:
+            with open(path, "rb") as file:
+                data = file.read(MAX_FILE_SIZE + 1)
+    except OSError as error:
         raise ParameterError(f"{path}: cannot read {what}: {error}") from error
+    if not regular:
+        raise ParameterError(f"{path}: cannot read {what}: not a regular file (a directory, a device or a FIFO)")
+    if len(data) > MAX_FILE_SIZE:
+        raise ParameterError(f"{path}: cannot read {what}: larger than {MAX_FILE_SIZE >> 20} MiB, far more than one holds")
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except RecursionError:  # arrays or tables nested thousands deep
+        raise ParameterError(f"{path}: cannot read {what}: its arrays or tables are nested too deeply") from None
+    except ValueError as error:  # not UTF-8, not TOML, or an integer of more than 4300 digits
+        raise ParameterError(f"{path}: cannot read {what}: {error}") from error
+
+
+def float_value(name: str, value) -> float:
+    """A number as a float; an integer beyond the float range (TOML reads any number of digits) is
+    a ParameterError naming the field, not an OverflowError."""
+    try:
+        return float(value)
+    except OverflowError:
+        raise ParameterError(f"field '{name}' is an integer beyond the range of a float (about 1.8e308)") from None
 
 
 def entry_value(name: str, entry, unit: str):
@@ -365,11 +400,15 @@ def entry_value(name: str, entry, unit: str):
     value, given = entry
     if given != unit:
         raise ParameterError(f"field '{name}' must be given in '{unit}', not '{given}'")
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float_value(name, value)
     return value
 
 
 def load_params(path: str | Path) -> Params:
     """Read and validate a parameter file; errors name the file and the field."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise ParameterError(f"a parameter file is named by a path (str or os.PathLike), got {path!r}")
     path = Path(path)
     document = read_toml(path, "parameter file")
     try:

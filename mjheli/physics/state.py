@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -49,7 +50,7 @@ def checked_vector(values, names: tuple[str, ...], what: str) -> np.ndarray:
     """`values` as a float vector of len(names), or an error naming the wrong entries."""
     try:
         vector = np.array(values, dtype=float)
-    except (TypeError, ValueError) as error:
+    except (TypeError, ValueError, OverflowError) as error:  # OverflowError: an int beyond the float range
         raise InputError(f"{what} must be {len(names)} numbers {names}, got {values!r} ({error})") from None
     if vector.shape != (len(names),):
         raise InputError(f"{what} must have {len(names)} entries {names}, got shape {vector.shape}")
@@ -110,9 +111,20 @@ def checked_step_count(n) -> int:
     return int(n)
 
 
+def checked_number(value, what: str) -> float:
+    """`value` as a float: a real number (not a bool) within the finite floats, or an InputError
+    naming `what` (a Python int of any length compares exactly, so one beyond the floats is refused
+    here rather than overflow later)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"{what} must be a number, got {value!r}")
+    if not -sys.float_info.max <= value <= sys.float_info.max:  # NaN fails too
+        raise InputError(f"{what} must be a finite number, got {value!r}")
+    return float(value)
+
+
 def checked_timestep(timestep) -> float:
     """A plant's physics step [s]: a positive, finite number."""
-    value = float(timestep)
-    if not (math.isfinite(value) and value > 0.0):
+    value = checked_number(timestep, "timestep [s]")
+    if not value > 0.0:
         raise InputError(f"timestep must be a positive, finite number of seconds, got {timestep!r}")
     return value

@@ -22,7 +22,7 @@ import urllib.parse
 from importlib.metadata import version
 from pathlib import Path
 
-from mjheli.errors import ViewerError
+from mjheli.errors import InputError, ViewerError
 
 DEFAULT_PORT = 9876  # rerun's: the SDK's default URL and a spawned viewer's port
 DEFAULT_URL = f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"
@@ -34,14 +34,16 @@ _EXECUTABLE = "rerun.exe" if os.name == "nt" else "rerun"
 
 
 def address(url: str) -> tuple[str, int]:
-    """(host, port) of a rerun viewer URL; ValueError for one rerun's gRPC sink would reject."""
-    parts = urllib.parse.urlsplit(url)
+    """(host, port) of a rerun viewer URL; InputError (a ValueError) for one rerun's gRPC sink would reject."""
+    if not isinstance(url, str):
+        raise InputError(f"a rerun viewer URL is text such as {DEFAULT_URL!r}, got {url!r}")
     try:
+        parts = urllib.parse.urlsplit(url)
         port = parts.port or DEFAULT_PORT
-    except ValueError:  # a port that is not a number, or out of range
-        port = None
-    if parts.scheme not in _SCHEMES or parts.path != "/proxy" or not parts.hostname or port is None:
-        raise ValueError(f"not a rerun viewer URL: {url!r} (expected e.g. {DEFAULT_URL})")
+    except ValueError:  # a malformed address such as "http://[::1", a port that is not a number or out of range
+        parts, port = None, None
+    if parts is None or parts.scheme not in _SCHEMES or parts.path != "/proxy" or not parts.hostname or port is None:
+        raise InputError(f"not a rerun viewer URL: {url!r} (expected e.g. {DEFAULT_URL})")
     return parts.hostname, port
 
 
