@@ -128,3 +128,18 @@ def test_numbers_are_arithmetic_on_literals_and_pi_only():
     for text in ("__import__('os')", "True", "1e400", "pi/0", "x"):
         with pytest.raises(ValueError, match=r"cannot read|not a finite"):
             parse_number(text)
+
+
+def test_a_spread_of_a_field_that_is_zero_is_refused(tmp_path, capsys):
+    """y_m is 0 on the report's R-50: nominal x (1 + x) would fly the nominal in every flight."""
+    with pytest.raises(InputError, match=r"cannot spread y_m: .* has them at 0"):
+        flight_params(R50, {"y_m": np.array([1.1])}, 0)
+    from mjheli import cli
+
+    out = tmp_path / "r.parquet"
+    with pytest.raises(SystemExit) as exited:
+        cli.main(["campaign", "--flights", "2", "--spread", "y_m=-0.1:0.1", "--out", str(out)])
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "cannot spread y_m" in err, err
+    assert list(tmp_path.iterdir()) == []

@@ -226,6 +226,10 @@ def flight_params(nominal: Params, factors: dict[str, np.ndarray], index: int) -
     unset = [name for name in factors if getattr(nominal, name) is None]
     if unset:
         raise InputError(f"cannot spread {', '.join(unset)}: {nominal.label} does not use them")
+    zero = [name for name in factors if getattr(nominal, name) == 0.0]
+    if zero:  # nominal x (1 + x) would fly the nominal in every flight
+        raise InputError(f"cannot spread {', '.join(zero)}: {nominal.label} has them at 0, which a relative spread leaves at 0; "
+                         "set a nominal value in a parameter file (--params) or spread another field")
     try:
         return nominal.replace(**{name: getattr(nominal, name) * float(f[index]) for name, f in factors.items()})
     except ParameterError as error:
