@@ -112,6 +112,7 @@ API = {
     "parse_number('abc')": (lambda f: parse_number("abc"), InputError, "cannot read 'abc' as a number"),
     "parse_number of 400 digits": (lambda f: parse_number(HUGE), InputError, "it is 401 characters long, more than the 100"),
     "parse_number(None)": (lambda f: parse_number(None), InputError, "a number to read must be text"),
+    "parse_number('  ')": (lambda f: parse_number("  "), InputError, "an empty value is not a number"),
     "viewer.address('foo')": (lambda f: viewer.address("foo"), InputError, "not a rerun viewer URL: 'foo'"),
     "viewer.address of a broken IPv6 host": (lambda f: viewer.address("rerun+http://[::1/proxy"), InputError,
                                              "not a rerun viewer URL"),

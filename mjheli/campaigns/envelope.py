@@ -51,6 +51,8 @@ def parse_number(text: str) -> float:
     if len(text) > MAX_NUMBER_LENGTH:
         raise InputError(f"cannot read {text[:20]!r}... as a number: it is {len(text)} characters long, more than the "
                          f"{MAX_NUMBER_LENGTH} a number may take")
+    if not text.strip():
+        raise InputError("an empty value is not a number: give one, such as 10 or pi/4")
 
     def value(node: ast.AST) -> float:
         if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
