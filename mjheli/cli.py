@@ -142,6 +142,14 @@ def duration_argument(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{_shown(text)}: {error}") from None
 
 
+def figure_argument(text: str) -> Path:
+    """A figure's path for argparse, checked before anything flies (`check_target`)."""
+    try:
+        return check_target(text, "the figure")
+    except MjheliError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _viewer_url(text: str) -> str:
     """A rerun viewer URL for argparse, checked before the flight rather than after it."""
     try:
@@ -374,9 +382,9 @@ def _parser() -> argparse.ArgumentParser:
                            help="plant to fly on: the MuJoCo plant, the Newton-Euler reference model or both "
                            "(default both)")
     scenarios.add_argument("--design", choices=(*DESIGNS, "all"), default="derived",
-                           help="controller design: the report's matrices (paper), ours (derived), ours with bounded "
-                           "errors (governed) or all "
-                           "(default derived)")
+                           help="controller design: the report's matrices (paper), flown with Simulink's integrators "
+                           "(paper-simulink) or with integral action on the heading only (paper-heading), ours (derived), "
+                           "ours with bounded errors (governed) or all (default derived)")
     scenarios.add_argument("--duration", type=duration_argument, default=30.0,
                            help=f"seconds per case, at most {MAX_DURATION:g} (default 30)")
     scenarios.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",

@@ -13,13 +13,13 @@ from pathlib import Path
 
 from mjheli.cli import duration_argument
 from mjheli.control.controller import HoverController
-from mjheli.control.design import DESIGNS
+from mjheli.control.design import BASE_DESIGNS
 from mjheli.errors import MjheliError
 from mjheli.flights.flight import SCENARIOS, checked_duration, fly, initial_state, make_plant
 from mjheli.physics.state import EULER, INPUT_NAMES, STATE_NAMES, VELOCITY
 from mjheli.plants.registry import PLANTS
 
-LINE_STYLES = ("-", "--", "-.", ":")  # one per design, in the order of DESIGNS
+LINE_STYLES = ("-", "--", "-.", ":")  # one per design, in the order of BASE_DESIGNS
 PANELS = {  # file suffix -> (title, [(label, column getter)], unit)
     "velocity": ("Body velocities (Figure 11.2)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[VELOCITY]], "m/s"),
     "attitude": ("Euler angles (Figure 11.3)", [(STATE_NAMES[i], ("state", i)) for i in range(16)[EULER]], "rad"),
@@ -38,7 +38,7 @@ def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "m
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    controllers = {design: HoverController(design) for design in DESIGNS}
+    controllers = {design: HoverController(design) for design in BASE_DESIGNS}
     simulator = make_plant(plant)
     written = []
     for case in cases:
@@ -53,7 +53,7 @@ def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "m
             figure, axes = plt.subplots(len(columns), 1, sharex=True, figsize=(8, 1.8 * len(columns) + 1), squeeze=False)
             for axis, (label, (field, index)) in zip(axes[:, 0], columns):
                 for design, trajectory in flights.items():
-                    style = LINE_STYLES[list(DESIGNS).index(design) % len(LINE_STYLES)]
+                    style = LINE_STYLES[BASE_DESIGNS.index(design) % len(LINE_STYLES)]
                     axis.plot(trajectory.time, getattr(trajectory, field)[:, index], label=design, linestyle=style)
                 axis.set_ylabel(f"{label} [{unit}]")
                 axis.grid(True, alpha=0.3)

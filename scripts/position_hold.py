@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.cli import duration_argument
+from mjheli.cli import duration_argument, figure_argument
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensors import sensor_spec
 from mjheli.control.guidance import Waypoints, path_error
@@ -34,7 +34,6 @@ from mjheli.errors import MjheliError
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.params import MODEL_DIR, load_params
 from mjheli.plants.registry import PLANTS, make_plant
-from mjheli.recording.files import check_target
 
 MODELS = {"r50-flight": MODEL_DIR / "r50-flight.toml", "r50": MODEL_DIR / "r50.toml"}
 ORIGIN = (0.0, 0.0, 0.0)
@@ -164,14 +163,6 @@ def _seeds(text: str) -> range:
     return seeds
 
 
-def _figure_path(text: str) -> Path:
-    """A figure's path, checked before anything flies (`check_target`)."""
-    try:
-        return check_target(text, "the figure")
-    except MjheliError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-
-
 def _jobs(text: str) -> int:
     try:
         jobs = int(text)
@@ -189,7 +180,7 @@ def main(argv=None) -> None:
     parser.add_argument("--plant", choices=tuple(PLANTS), default="mujoco",
                         help="the plant flown (default mujoco; reference for the cross-check)")
     parser.add_argument("--jobs", type=_jobs, default=2, help="processes (default 2)")
-    parser.add_argument("--figure", type=_figure_path, default=None, help="draw the flown 8 m/s squares there")
+    parser.add_argument("--figure", type=figure_argument, default=None, help="draw the flown 8 m/s squares there")
     args = parser.parse_args(argv)
     try:
         flights = run(args.seeds, args.duration, args.plant, args.jobs)

@@ -13,7 +13,9 @@ it writes scripts/flight_id.py's comparison and Table 11.5 flown with models/r50
 between `<!-- flight-id start -->` and `<!-- flight-id end -->`, and the Bode plots to
 docs/figures/; with --position it flies scripts/position_hold.py's table (about 10 min on 2 cores)
 and writes its table between `<!-- position start -->` and `<!-- position end -->`, and the
-flown squares to docs/figures/square.png.
+flown squares to docs/figures/square.png; with --paper it writes scripts/paper_controller.py's
+tables (about a minute) between `<!-- paper start -->` and `<!-- paper end -->`, in the README and
+in docs/model.md, and its figure to docs/figures/paper_cases.png.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -32,7 +34,7 @@ from mjheli.campaigns.campaign import Campaign, run_campaign
 from mjheli.campaigns.figures import write_figures
 from mjheli.campaigns.report import summarise, summary_rows
 from mjheli.cli import duration_argument
-from mjheli.control.design import DESIGNS
+from mjheli.control.design import BASE_DESIGNS
 from mjheli.flights.scenario_table import ScenarioResult, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
 from mjheli.physics.params import MODEL_DIR, load_params
@@ -43,6 +45,7 @@ BENCH_START, BENCH_END = "<!-- bench start -->", "<!-- bench end -->"
 CAMPAIGN_START, CAMPAIGN_END = "<!-- campaign start -->", "<!-- campaign end -->"
 FLIGHT_ID_START, FLIGHT_ID_END = "<!-- flight-id start -->", "<!-- flight-id end -->"
 POSITION_START, POSITION_END = "<!-- position start -->", "<!-- position end -->"
+PAPER_START, PAPER_END = "<!-- paper start -->", "<!-- paper end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -59,10 +62,10 @@ def table_11_5(results: list[ScenarioResult]) -> str:
     by_case: dict[int, dict[str, ScenarioResult]] = {}
     for result in results:
         by_case.setdefault(result.case, {})[result.design] = result
-    lines = ["| case | initial offset | " + " | ".join(DESIGNS) + " | report |", "|---" * (len(DESIGNS) + 3) + "|"]
+    lines = ["| case | initial offset | " + " | ".join(BASE_DESIGNS) + " | report |", "|---" * (len(BASE_DESIGNS) + 3) + "|"]
     for case, designs in by_case.items():
         first = next(iter(designs.values()))
-        cells = [str(case), first.initial_offset, *(_time(designs[d]) for d in DESIGNS), f"{first.report_time_s:g} s"]
+        cells = [str(case), first.initial_offset, *(_time(designs[d]) for d in BASE_DESIGNS), f"{first.report_time_s:g} s"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -106,12 +109,12 @@ def campaign_table(table) -> str:
 def run_campaign_block(flights: int, out: Path, figures: Path = FIGURES) -> str:
     """Fly the default campaign with every design into `out`, write its figures to `figures`, return
     the block."""
-    campaign = Campaign(flights=flights, designs=tuple(DESIGNS))
+    campaign = Campaign(flights=flights, designs=BASE_DESIGNS)
     started = time.perf_counter()
     table = run_campaign(campaign, out, progress=False)
     wall = time.perf_counter() - started
     write_figures(table, figures)
-    return (campaign_table(table) + f"\n\n{flights} flights of {campaign.duration:g} s per design, {len(DESIGNS)} designs, "
+    return (campaign_table(table) + f"\n\n{flights} flights of {campaign.duration:g} s per design, {len(BASE_DESIGNS)} designs, "
             f"{campaign.sampler} seed {campaign.seed}: {wall:.0f} s of wall time on this machine ({os.cpu_count()} cores).")
 
 
@@ -145,7 +148,7 @@ def flight_id_block(figures: Path = FIGURES, cases=tuple(SCENARIOS), duration: f
     module = _script("flight_id")
     module.bode_figures(figures)
     flight = load_params(MODEL_DIR / "r50-flight.toml")
-    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=DESIGNS, duration=duration, params=flight))
+    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=BASE_DESIGNS, duration=duration, params=flight))
     return "\n".join(["```", *module.report().splitlines(), "```", "", "Table 11.5 with models/r50-flight.toml:", "", table])
 
 
@@ -157,8 +160,17 @@ def position_block(figures: Path = FIGURES, duration: float = 60.0) -> str:
     return module.table(flights)
 
 
+def paper_block(figures: Path = FIGURES) -> str:
+    """scripts/paper_controller.py's tables: the paper family's closed-loop modes, Table 11.5 with it on
+    both plants and both control rotors, and cases 7-10 against the report's axes, drawn into `figures`."""
+    module = _script("paper_controller")
+    flights = module.fly_figure_cases()
+    module.figure(flights, Path(figures) / "paper_cases.png")
+    return "\n\n".join([module.eigenvalue_table(), module.table(module.run()), module.extremes_table(flights)])
+
+
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
-        campaign: int = 0, flight_id: bool = False, position: bool = False) -> str:
+        campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
     it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
     `flight_id`, the comparison with the identified R-50."""
@@ -167,12 +179,16 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         _rewrite(readme, flight_id_block(cases=cases, duration=duration), FLIGHT_ID_START, FLIGHT_ID_END)
     if position:
         _rewrite(readme, position_block(), POSITION_START, POSITION_END)
+    if paper:
+        block = paper_block()
+        _rewrite(readme, block, PAPER_START, PAPER_END)
+        _rewrite(readme.parent / "docs" / "model.md", block, PAPER_START, PAPER_END)  # its section 17
     replace_block(readme.read_text(), "")  # the markers are there: check before the flights
     if bench:
         replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
     if campaign:
         replace_block(readme.read_text(), "", CAMPAIGN_START, CAMPAIGN_END)
-    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=DESIGNS, duration=duration))
+    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=BASE_DESIGNS, duration=duration))
     _rewrite(readme, table)
     if bench:
         module = _script("bench")
@@ -196,10 +212,12 @@ def main(argv=None) -> None:
                         help="also write scripts/flight_id.py's comparison and Bode plots")
     parser.add_argument("--position", action="store_true",
                         help="also fly scripts/position_hold.py's hold and square and write their table and figure")
+    parser.add_argument("--paper", action="store_true",
+                        help="also fly scripts/paper_controller.py's table of the paper design and its variants, with its figure")
     parser.add_argument("--campaign", type=int, default=0, metavar="N",
                         help="also fly the default campaign with N flights per design and write its table and figures")
     args = parser.parse_args(argv)
-    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position))
+    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper))
 
 
 if __name__ == "__main__":

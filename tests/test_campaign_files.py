@@ -29,6 +29,7 @@ from mjheli import cli
 from mjheli.campaigns import campaign
 from mjheli.campaigns.campaign import Campaign, checksum_path, lock_path, partial_directory, run_campaign
 from mjheli.campaigns.envelope import Envelope
+from mjheli.control.design import DESIGNS
 from mjheli.errors import InputError, ResultsError
 from mjheli.recording import files
 
@@ -369,7 +370,8 @@ def test_the_key_of_a_new_partial_directory_is_written_whole_or_not_at_all(tmp_p
         (["--flights", "1e12"], "expected a whole number"),
         (["--flights", "1000000000000"], "flights = 1,000,000,000,000 is more than the 10,000,000 a campaign flies"),
         (["--flights", "10000000", "--design", "all", "--duration", "40"],
-         r"10,000,000 flights x 3 design\(s\) x 40 s is 1.2e\+09 s of flight, more than the 1e\+09 s a campaign flies"),
+         rf"10,000,000 flights x {len(DESIGNS)} design\(s\) x 40 s is {re.escape(f'{1e7 * len(DESIGNS) * 40:.2g}')} s of flight, "
+         r"more than the 1e\+09 s"),
         (["--condition", "wind_direction=-1e308:1e308"], r"range of wind_direction = \[-1e\+308, 1e\+308\]: the range is wider"),
         (["--condition", "wind_direction=-10:10"], r"wind_direction = \[-10, 10\] rad: it must lie within \[-6.28319, 6.28319\] rad"),
         (["--condition", "wind_speed=0:100"], r"range of wind_speed = \[0, 100\] m/s: it must lie within \[0, 60\] m/s"),

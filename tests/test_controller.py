@@ -7,6 +7,7 @@ import mjheli.control.design as design_module
 from mjheli import R50, ReferenceModel, trim
 from mjheli.control.controller import HoverController
 from mjheli.control.design import DESIGNS, ControllerDesign, augmented_system, make_design, predictor_gain
+from mjheli.control.loop import closed_loop_matrix
 from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, saturation_share
 from mjheli.physics.state import MEASUREMENT_NAMES, STATE_NAMES
 
@@ -35,7 +36,7 @@ def test_closed_loop_spectral_radius(controller):
     """Plant + predictor + integrators on the design model. The derived loop is strictly
     stable; the paper's seven integrators leave three input-invariant combinations at exactly 1
     (the integrals of p, q, r duplicate phi, theta, psi), the rest strictly inside."""
-    magnitudes = np.sort(np.abs(np.linalg.eigvals(controller.closed_loop_matrix())))[::-1]
+    magnitudes = np.sort(np.abs(np.linalg.eigvals(closed_loop_matrix(controller.spec))))[::-1]
     if controller.design == "derived":
         assert magnitudes[0] < 0.99
     else:

@@ -37,14 +37,14 @@ def rotor_at(params, state, inputs) -> rotor.RotorOutput:
 
 
 def test_the_report_model_runs_none_of_the_options():
-    assert R50.option_codes == (0.0, 0.0, 0.0)
+    assert R50.option_codes == (0.0, 0.0, 0.0, 0.0)
     assert R50.flapping == "algebraic" and R50.tail_rotor == "ideal" and R50.K_beta == 0.0
     assert linear_states(R50) == STATE_NAMES[3:16]
 
 
 def test_flight_file_loads_with_its_options():
     assert FLIGHT.flapping == "first-order" and FLIGHT.tail_rotor == "blade-element"
-    assert FLIGHT.option_codes == (1.0, 1.0, 1.0)
+    assert FLIGHT.option_codes == (1.0, 1.0, 1.0, 0.0)
     assert FLIGHT.flap_rate_gain is None
     assert linear_states(FLIGHT) == (*STATE_NAMES[3:16], "beta_1s", "beta_1c", "r_fb")
 

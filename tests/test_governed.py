@@ -9,6 +9,7 @@ from scipy.stats import qmc
 from mjheli import R50, trim
 from mjheli.control.controller import HoverController
 from mjheli.control.design import GOVERNED_FEEDBACK_LIMITS, GOVERNED_INTEGRAL_LIMITS, make_design
+from mjheli.control.loop import closed_loop_matrix
 from mjheli.flights.batch import fly_batch
 from mjheli.flights.closed_loop import MEASURED
 from mjheli.flights.flight import SCENARIOS, initial_state
@@ -62,8 +63,8 @@ def test_governed_is_the_derived_design_where_it_is_linear():
     """Same gains, predictor and linear closed loop as derived, and that loop is stable."""
     governed, derived = HoverController("governed"), HoverController("derived")
     assert np.array_equal(governed.L, derived.L) and np.array_equal(governed.K, derived.K)
-    loop = governed.closed_loop_matrix()
-    assert np.array_equal(loop, derived.closed_loop_matrix())
+    loop = closed_loop_matrix(governed.spec)
+    assert np.array_equal(loop, closed_loop_matrix(derived.spec))
     assert np.abs(np.linalg.eigvals(loop)).max() < 0.99
 
 

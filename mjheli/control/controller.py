@@ -144,12 +144,8 @@ class HoverController:
 
     def __init__(self, design: str | ControllerDesign = "derived", params: Params = R50):
         self.spec: ControllerDesign = make_design(design, params) if isinstance(design, str) else design
-        spec = self.spec
-        n = len(spec.state_names)
-        self._L_x, self._L_i = spec.L[:, :n], spec.L[:, n + 1 :]
-        self._integrated = spec.integrated
-        self._arrays = spec.arrays
-        self._estimate_offset = spec.estimate_offset
+        self._arrays = self.spec.arrays
+        self._estimate_offset = self.spec.estimate_offset
         self.reset()
 
     # the design's name and parts, for callers that knew the controller before the split
@@ -194,7 +190,7 @@ class HoverController:
     def reset(self) -> None:
         """Estimate at the operating point, integrators empty."""
         self._x_hat = np.zeros(len(self.spec.state_names))
-        self._x_i = np.zeros(len(self._integrated))
+        self._x_i = np.zeros(len(self.spec.integrated))
         self._started = False
 
     def saturate(self, inputs) -> np.ndarray:
@@ -217,18 +213,3 @@ class HoverController:
     def predict(self, y: np.ndarray, u: np.ndarray) -> None:
         """Advance the predictor with output and applied input, both deviations (`predict_into`), no reference."""
         predict_into(self._arrays, self._x_hat, np.asarray(y, dtype=float), np.asarray(u, dtype=float), NO_REFERENCE)
-
-    def closed_loop_matrix(self) -> np.ndarray:
-        """Linear closed loop of plant x, predictor x^ and integrators x_i (no saturation).
-
-        Plant = the design model itself; d = 0. Spectral radius < 1 means the loop is stable,
-        apart from the input-invariant integrator combinations of `mjheli.control.design`.
-        """
-        plant = self.spec.plant
-        n = plant.Phi.shape[0]
-        n_i = len(self._integrated)
-        H_i = plant.H[self._integrated]
-        top = np.hstack([plant.Phi, -plant.Gamma @ self._L_x, -plant.Gamma @ self._L_i])
-        mid = np.hstack([self.K @ plant.H, plant.Phi - plant.Gamma @ self._L_x - self.K @ plant.H, -plant.Gamma @ self._L_i])
-        low = np.hstack([-H_i, np.zeros((n_i, n)), np.eye(n_i)])
-        return np.vstack([top, mid, low])

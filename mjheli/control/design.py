@@ -14,11 +14,15 @@ not measured: x^ comes from the one-step Kalman predictor (10.38)-(10.41)
 
     x^(k+1) = Phi x^(k) + Gamma u_applied(k) + Gamma_d d + K (y(k) - H x^(k)).
 
-Three designs:
+The designs:
 
 - ``"paper"``: the report's published model (8.64)-(8.67), its weights, K_dist = -0.1226
   (twice the model's -0.0616, docs/model.md 12.3), operating point u_col = 0.1026 rad, integrators
   on all seven outputs, no anti-windup.
+- ``"paper-simulink"`` and ``"paper-heading"`` (`PAPER_VARIANTS`): the paper design's gains flown
+  with other integral gains, as the report's simulations evidently flew it (docs/model.md 17): its
+  integral gains times the sample time (a Simulink integrator), or integral action on the heading
+  only.
 - ``"derived"``: our 13-state linearisation about `mjheli.trim()`, our weights (see
   `derived_weights`), K_dist from the model (0 at the true trim), integrators on u, v, w, psi
   only, and conditional integration as anti-windup.
@@ -38,7 +42,8 @@ solves this exactly: it splits z into a stabilisable part and the input-invarian
 exogenous signals, which is the limit the report's recursion converges to.
 
 A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`,
-`governed_design`) and never changes; `mjheli.control.controller.HoverController` runs one. To add a
+`governed_design`, `paper_simulink_design`, `paper_heading_design`) and never
+changes; `mjheli.control.controller.HoverController` runs one. To add a
 design, write a function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
 """
 
@@ -372,6 +377,35 @@ def paper_design(params: Params = R50) -> ControllerDesign:
                    anti_windup=False, starts_from_measurement=False, coriolis=False)
 
 
+def with_integral_gains(design: ControllerDesign, name: str, scale: dict[str, float]) -> ControllerDesign:
+    """`design` renamed `name`, with the gain of each named integrator (an entry of its
+    `weights.integrated`) multiplied by `scale[output]`, the others as they are: the same LQ and
+    predictor gains, flown with integrators other than the ones they were designed for."""
+    unknown = [output for output in scale if output not in design.weights.integrated]
+    if unknown:
+        raise InputError(f"design {design.name!r} has no integrator on {', '.join(unknown)}")
+    n = len(design.state_names)
+    L = design.L.copy()
+    for output, factor in scale.items():
+        L[:, n + 1 + design.weights.integrated.index(output)] *= factor
+    return dataclasses.replace(design, name=name, L=L)
+
+
+def paper_simulink_design(params: Params = R50) -> ControllerDesign:
+    """The report's design with its integrators as a Simulink Discrete-Time Integrator runs them,
+    x_i(k+1) = x_i(k) - T y(k) with T = SAMPLE_TIME, where the design scripts' (10.28) is a plain sum
+    x_i(k+1) = x_i(k) - y(k): the integral gains L_i multiplied by T, every other gain the report's
+    (docs/model.md 17)."""
+    return with_integral_gains(paper_design(params), "paper-simulink", dict.fromkeys(MEASUREMENT_NAMES, SAMPLE_TIME))
+
+
+def paper_heading_design(params: Params = R50) -> ControllerDesign:
+    """The report's design with integral action on the heading only: the integral gains of u, v,
+    w, p, q, r set to zero, the heading's and every other gain the report's (docs/model.md 17)."""
+    others = [output for output in MEASUREMENT_NAMES if output != "psi"]
+    return with_integral_gains(paper_design(params), "paper-heading", dict.fromkeys(others, 0.0))
+
+
 def derived_design(params: Params = R50) -> ControllerDesign:
     """Our design: the linearisation of `params` about its trim (13 states for the report's model), `derived_weights`,
     integrators on u, v, w, psi with conditional integration, the estimate started from the first
@@ -421,7 +455,11 @@ def with_noise(design: ControllerDesign, R_ex: np.ndarray, R_ey: np.ndarray) -> 
 
 DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {
     "derived": derived_design, "paper": paper_design, "governed": governed_design,
+    "paper-simulink": paper_simulink_design, "paper-heading": paper_heading_design,
 }
+PAPER_VARIANTS = ("paper-simulink", "paper-heading")  # compared in their own table (docs/model.md 17)
+BASE_DESIGNS = tuple(name for name in DESIGNS if name not in PAPER_VARIANTS)  # the README's other tables'
+
 
 
 def make_design(name: str, params: Params = R50) -> ControllerDesign:

@@ -19,6 +19,7 @@ import numpy as np
 from mjheli.control.linear import PAPER_STATES, flapping_held_jacobian, linearise
 from mjheli.errors import ParameterError
 from mjheli.physics.params import MODEL_DIR, R50, Params
+from mjheli.physics.state import control_rotor_states
 
 SOURCE = MODEL_DIR / "r50-flight-id" / "hover_model.csv"
 FOOT = 0.3048  # m
@@ -151,7 +152,7 @@ def compare(params: Params | None = None) -> list[Comparison]:
     ident_qs, ident_names = quasi_static(identified.A, STATES, IDENTIFIED_ROTOR)
     model = linearise(params)
     ours_qs, our_names = quasi_static(model.A, model.state_names, MJHELI_ROTOR & set(model.state_names))
-    flybar = [model.index(name) for name in ("beta_CR1s", "beta_CR1c", "beta_CR1s_dot", "beta_CR1c_dot")]
+    flybar = [model.index(name) for name in control_rotor_states(params)]
     flybar_poles = np.linalg.eigvals(model.A[np.ix_(flybar, flybar)])
     if params.first_order_flapping:  # the tip-path plane is a state: read its row and the moments' columns
         tf = float(-1.0 / model.A[model.index("beta_1s"), model.index("beta_1s")])

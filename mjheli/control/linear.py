@@ -44,8 +44,11 @@ from mjheli.physics.state import (
     U_COL,
     U_PED,
     VELOCITY,
+    R,
+    U,
     V,
     Z,
+    control_rotor_states,
     optional_states,
 )
 from mjheli.plants.reference import ReferenceModel
@@ -143,9 +146,10 @@ def _operating_point(params: Params, state, inputs) -> tuple[np.ndarray, np.ndar
 
 
 def linear_states(params: Params) -> tuple[str, ...]:
-    """The states a linearisation of `params` keeps: `DERIVED_STATES`, with the main rotor's
-    tip-path plane under first-order flapping and the gyro's state where there is a gyro."""
-    return DERIVED_STATES + optional_states(params)
+    """The states a linearisation of `params` keeps: `DERIVED_STATES` (less the flybar's rates
+    where it is first order), with the main rotor's tip-path plane under first-order flapping and
+    the gyro's state where there is a gyro."""
+    return STATE_NAMES[U : R + 1] + control_rotor_states(params) + optional_states(params)
 
 
 def central_jacobian(f, x0: np.ndarray, steps: np.ndarray) -> np.ndarray:

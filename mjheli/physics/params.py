@@ -6,7 +6,7 @@ is ``name = [value, "unit"]`` inside a section; the loader checks the unit again
 number the physics, the controller and the MJCF use comes from here or is derived here.
 
 The report's model needs the fields of `REPORT_FIELDS`. The physics it left out (docs/model.md
-section 15) are options: the ``[options]`` section chooses the flapping and the tail rotor, and
+section 15) are options: the ``[options]`` section chooses the flapping, the tail rotor and the control rotor, and
 the fields of `OPTIONAL_FIELDS` default to the report's model (zero areas and springs, the
 flybar's Lock number scaled from the main blade's), so a file without them flies as the report.
 """
@@ -85,10 +85,11 @@ UNITS: dict[str, str] = {
     "l_hs": "m",
     "h_hs": "m",
 }
-# The choices of [options], with the report's first.
+# The choices of [options], the default (the report's model) first.
 OPTIONS: dict[str, tuple[str, ...]] = {
     "flapping": ("algebraic", "first-order"),  # mrflap.m's algebraic flapping, or section 15.1
     "tail_rotor": ("ideal", "blade-element"),  # the report's ideal anti-torque, or section 15.4
+    "control_rotor": ("second-order", "first-order"),  # the flybar of section 10, or Figure 7.4's (section 10.1)
 }
 # Fields that may be left out, and what leaving them out means: None is "not used" (the report's
 # flybar Lock number, no tail-rotor blades, no gyro filter), zero is an absent spring, area or arm.
@@ -150,6 +151,7 @@ class Params:
     flap_rate_gain: float | None = None  # on-axis body-rate term of the algebraic flapping, in units of 1/Omega (mrflap.m)
     flapping: str = "algebraic"  # [options], see OPTIONS
     tail_rotor: str = "ideal"
+    control_rotor: str = "second-order"
     K_beta: float = 0.0  # N m/rad, hub stiffness as a moment per rad of tip-path-plane tilt
     a_CR: float | None = None  # 1/rad, flybar paddles (all three or none: the report's scaled Lock number)
     c_CR: float | None = None  # m
@@ -246,6 +248,10 @@ class Params:
         return self.flapping == "first-order"
 
     @property
+    def first_order_control_rotor(self) -> bool:
+        return self.control_rotor == "first-order"
+
+    @property
     def blade_element_tail_rotor(self) -> bool:
         return self.tail_rotor == "blade-element"
 
@@ -337,11 +343,13 @@ class Params:
         return {name: getattr(self, name) for name in (*OPTIONS, *UNITS)}
 
     @functools.cached_property
-    def option_codes(self) -> tuple[float, float, float]:
+    def option_codes(self) -> tuple[float, float, float, float]:
         """The options as numbers for the kernels: first-order flapping, blade-element tail rotor,
-        airframe forces (each 1.0 or 0.0), so that the report's model runs none of their code."""
+        airframe forces, first-order control rotor (each 1.0 or 0.0), so that the report's model runs
+        none of their code."""
         airframe = any(getattr(self, name) for name in ("S_fx", "S_fy", "S_fz", "S_vf", "S_hs"))
-        return float(self.first_order_flapping), float(self.blade_element_tail_rotor), float(airframe)
+        return (float(self.first_order_flapping), float(self.blade_element_tail_rotor), float(airframe),
+                float(self.first_order_control_rotor))
 
 
 def _number(value: float | None) -> float:
@@ -352,7 +360,7 @@ def _number(value: float | None) -> float:
 # (a field left out is NaN), then the options as numbers.
 _RECIPROCALS = ("inv_Omega", "inv_tip_speed", "inv_two_rho_A", "inv_l_t", "inv_m", "inv_I_xx", "inv_I_yy", "inv_I_zz")
 _DERIVED = ("A", "gamma_e", "thrust_constant", "flapping_time_constant", "hub_spring", "tail_thrust_constant")
-_CODES = ("first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code")
+_CODES = ("first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code")
 VECTOR_FIELDS = (*UNITS, *_DERIVED, *_RECIPROCALS)
 PARAM_INDEX = {name: index for index, name in enumerate((*VECTOR_FIELDS, *_CODES))}
 

@@ -29,8 +29,9 @@ _INV_OMEGA, _INV_TIP_SPEED = PARAM_INDEX["inv_Omega"], PARAM_INDEX["inv_tip_spee
 _INV_TWO_RHO_A, _INV_L_T = PARAM_INDEX["inv_two_rho_A"], PARAM_INDEX["inv_l_t"]
 _RHO, _GAMMA_TAU = PARAM_INDEX["rho"], PARAM_INDEX["flapping_time_constant"]
 _HUB_SPRING, _K_BETA = PARAM_INDEX["hub_spring"], PARAM_INDEX["K_beta"]
-_FIRST_ORDER, _BLADE_ELEMENT_TAIL, _AIRFRAME = (
-    PARAM_INDEX[name] for name in ("first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code")
+_FIRST_ORDER, _BLADE_ELEMENT_TAIL, _AIRFRAME, _FIRST_ORDER_CR = (
+    PARAM_INDEX[name] for name in (
+        "first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code")
 )
 _R_T, _OMEGA_T, _TAIL_THRUST_CONSTANT = PARAM_INDEX["R_t"], PARAM_INDEX["Omega_t"], PARAM_INDEX["tail_thrust_constant"]
 _K_GYRO, _T_GYRO = PARAM_INDEX["K_gyro"], PARAM_INDEX["T_gyro"]
@@ -308,9 +309,19 @@ def control_rotor_rates(pv, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, 
         s'' = Omega^2 g (B_SP + c) + 2 Omega c' - g Omega s' - 2 Omega q - g Omega p_a - p'
     The gyroscopic and inertial terms take the body's rates over the earth (p, q) and their
     derivatives, the aerodynamic g Omega terms the rates relative to the air (p_a, q_a), section 16.
+
+    The first-order control rotor (section 10.1, the report's Figure 7.4) drops c'' and s'': the
+    rest of each balance, F_c and F_s, is then Omega (g c' + 2 s') and Omega (g s' - 2 c'), solved
+    for c' and s'; the rate states are not flown (their rates are 0).
     """
     omega = pv[_OMEGA]
-    g_omega = pv[_GAMMA_E] / 8.0 * omega
+    g = pv[_GAMMA_E] / 8.0
+    g_omega = g * omega
+    if pv[_FIRST_ORDER_CR] != 0.0:
+        forcing_c = g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * p + g_omega * q_a + q_dot
+        forcing_s = g_omega * omega * (B_SP + beta_CR1c) - 2.0 * omega * q - g_omega * p_a - p_dot
+        scale = 1.0 / (omega * (g * g + 4.0))
+        return (2.0 * forcing_c + g * forcing_s) * scale, (g * forcing_c - 2.0 * forcing_s) * scale, 0.0, 0.0
     c_ddot = (
         g_omega * omega * (A_SP - beta_CR1s) - 2.0 * omega * beta_CR1s_dot - g_omega * beta_CR1c_dot
         - 2.0 * omega * p + g_omega * q_a + q_dot

@@ -39,6 +39,12 @@ ROTOR_STATES = slice(BETA_CR1S, N_STATES)  # integrated with the body: MuJoCo's 
 N_ROTOR_STATES = N_STATES - BETA_CR1S
 
 
+def control_rotor_states(params) -> tuple[str, ...]:
+    """The control rotor's states that `params` flies: its flap angles, and their rates where the
+    flybar is second order (docs/model.md 10; the first-order one of 10.1 holds the rates)."""
+    return ("beta_CR1s", "beta_CR1c") + ("beta_CR1s_dot", "beta_CR1c_dot") * (not params.first_order_control_rotor)
+
+
 def optional_states(params) -> tuple[str, ...]:
     """The rotor states beyond the flybar that `params` (a `mjheli.physics.params.Params`) flies: the main
     rotor's tip-path plane under first-order flapping, the gyro's state with a gyro. The others
