@@ -3,7 +3,8 @@
     python scripts/figures.py OUT_DIR [--cases 1 2 ...] [--duration 30] [--plant mujoco]
 
 Writes case<N>_velocity.png, case<N>_attitude.png, case<N>_cyclic_collective.png and
-case<N>_pedal.png per case. Needs matplotlib: pip install ".[figures]" (the test extra has it too).
+case<N>_pedal.png per case; the input panels draw each input's saturation limits (the parameter
+file's, `Params.input_limits`) as dashed lines. Needs matplotlib: pip install ".[figures]" (the test extra has it too).
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def run(out_dir, cases=tuple(SCENARIOS), duration: float = 30.0, plant: str = "m
                 for design, trajectory in flights.items():
                     style = LINE_STYLES[BASE_DESIGNS.index(design) % len(LINE_STYLES)]
                     axis.plot(trajectory.time, getattr(trajectory, field)[:, index], label=design, linestyle=style)
+                if field == "applied":  # the controller saturates its commands there
+                    for bound, legend in zip(simulator.params.input_limits[index], ("saturation", None)):
+                        axis.axhline(bound, color="0.3", linestyle="--", linewidth=0.8, label=legend)
                 axis.set_ylabel(f"{label} [{unit}]")
                 axis.grid(True, alpha=0.3)
             axes[0, 0].legend(loc="upper right")

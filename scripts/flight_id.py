@@ -9,7 +9,8 @@ every model, and writes Bode plots of roll rate per lateral cyclic and pitch rat
 longitudinal cyclic (bode_roll.png, bode_pitch.png). The identified model's inputs are stick
 deflections and mjheli's blade angles, and the gearing between them is not published, so each
 magnitude curve is drawn relative to its value at 1 rad/s: the plots compare shapes (modes,
-roll-off), not gains.
+roll-off), not gains. Both are drawn in mjheli's input signs (`STICK_SIGN`): the identified
+model's d_lon is positive stick forward, nose down, so the pitch plot uses -d_lon.
 """
 
 from __future__ import annotations
@@ -31,6 +32,11 @@ CHANNELS = {  # figure -> (identified output, input), (mjheli output, input)
     "roll": (("p", "d_lat"), ("p", "u_lat")),
     "pitch": (("q", "d_lon"), ("q", "u_long")),
 }
+# The sign that puts each identified stick in mjheli's convention. Positive d_lon is the stick
+# forward, nose down: Alon = -0.1004 rad/stick tilts the tip-path plane forward (a < 0, since
+# Xa = -g) and Ma = 82.57 1/s^2 > 0, so the first pitch acceleration is Ma Alon / Tf = -179 rad/s^2
+# per stick; mjheli's u_long (the report's B_SP) pitches the nose up. d_lat and u_lat both roll right.
+STICK_SIGN = {"d_lat": 1.0, "d_lon": -1.0}
 
 
 def frequency_response(A, B, output: int, column: int, frequencies=FREQUENCIES) -> np.ndarray:
@@ -90,7 +96,9 @@ def bode_figures(directory: str | Path, models: list[Params] | None = None) -> l
     identified, linear = identified_model(), [(short_name(p), linearise(p)) for p in models]
     written = []
     for name, ((id_out, id_in), (our_out, our_in)) in CHANNELS.items():
-        curves = [(f"identified R-50 ({id_out} / {id_in})", identified.A, identified.B, STATES.index(id_out), INPUTS.index(id_in))]
+        sign = STICK_SIGN[id_in]
+        stick = id_in if sign > 0 else f"-{id_in}"
+        curves = [(f"identified R-50 ({id_out} / {stick})", identified.A, sign * identified.B, STATES.index(id_out), INPUTS.index(id_in))]
         curves += [(f"{label} ({our_out} / {our_in})", m.A, m.B, m.index(our_out), INPUT_NAMES.index(our_in)) for label, m in linear]
         figure, (magnitude, phase) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), layout="constrained")
         for label, A, B, output, column in curves:
@@ -106,7 +114,10 @@ def bode_figures(directory: str | Path, models: list[Params] | None = None) -> l
         for axis in (magnitude, phase):
             axis.grid(True, which="both", alpha=0.3)
         magnitude.legend()
-        figure.suptitle(f"{name} rate per {'lateral' if name == 'roll' else 'longitudinal'} cyclic")
+        title = f"{name} rate per {'lateral' if name == 'roll' else 'longitudinal'} cyclic"
+        if sign < 0:
+            title += f"\nthe identified {id_in} negated: mjheli's sign, positive {our_in} pitches the nose up"
+        figure.suptitle(title)
         path = directory / f"bode_{name}.png"
         figure.savefig(path, dpi=90)
         plt.close(figure)

@@ -14,7 +14,7 @@ import pytest
 
 from mjheli import cli
 from mjheli.campaigns.campaign import partial_directory
-from mjheli.campaigns.figures import recovery_map, write_figures
+from mjheli.campaigns.figures import SHARE_CLASSES, SHARE_LABELS, recovery_map, share_class, write_figures
 from mjheli.campaigns.report import CONFIDENCE, format_summary, summarise, summary_rows, worst_flights
 from mjheli.control.design import DESIGNS
 
@@ -93,6 +93,14 @@ def test_recovery_map_bins_the_shares():
     share, flights, _, _ = recovery_map(table, "psi", "theta", bins=2)
     np.testing.assert_array_equal(flights, [[4, 4], [4, 2]])
     np.testing.assert_array_equal(share, [[1.0, 0.5], [0.0, 0.5]])
+
+
+def test_the_maps_colour_classes_tell_95_from_100_percent():
+    """The same classes for every design, finer near 100 %: 95 %, 99 % and 100 % fall in three
+    different ones, a share just under a class's start in the one below; unflown bins stay NaN."""
+    shares = [0.0, 0.49, 0.5, 0.949, 0.95, 0.98, 0.99, 0.999, 1.0, math.nan]
+    np.testing.assert_array_equal(share_class(shares), [0, 0, 1, 3, 4, 4, 5, 5, 6, math.nan])
+    assert len(SHARE_LABELS) == len(SHARE_CLASSES) and SHARE_LABELS[-1] == "100 %" and SHARE_CLASSES[-1] == 1.0
 
 
 @pytest.fixture(scope="module")

@@ -80,6 +80,32 @@ def test_figures_main_prints_the_paths(tmp_path, capsys):
     _assert_pngs(printed, tmp_path, 10)
 
 
+def test_figures_draw_each_inputs_saturation_limits(tmp_path, monkeypatch):
+    """The cyclic-collective and pedal panels carry two dashed lines at each input's limits
+    (Params.input_limits: +-0.175 rad of cyclic, 0 to 0.175 rad of collective, +-52 N of pedal);
+    the state panels none."""
+    from matplotlib.figure import Figure
+
+    from mjheli.control.design import BASE_DESIGNS
+    from mjheli.physics.params import R50
+
+    dashed: dict[str, list[list[float]]] = {}
+    save = Figure.savefig
+
+    def record(figure, path, **options):
+        flown = set(BASE_DESIGNS)  # a design's line may be dashed too
+        dashed[Path(path).stem] = [sorted(float(line.get_ydata()[0]) for line in axis.get_lines()
+                                          if line.get_linestyle() == "--" and line.get_label() not in flown) for axis in figure.axes]
+        save(figure, path, **options)
+
+    monkeypatch.setattr(Figure, "savefig", record)
+    _load("figures").run(tmp_path, cases=[10], duration=0.5, plant="reference")
+    limits = [sorted(bounds) for bounds in R50.input_limits.tolist()]
+    assert dashed["case10_cyclic_collective"] == limits[:3] and dashed["case10_pedal"] == limits[3:]
+    assert limits[1] == [-0.175, 0.175] and limits[3] == [-52.0, 52.0]
+    assert dashed["case10_velocity"] == [[], [], []] and dashed["case10_attitude"] == [[], [], []]
+
+
 def test_readme_tables_rewrites_only_the_marked_block(tmp_path, capsys):
     """readme_tables.main on a copy of README.md, case 10 over 1 s: the block between the markers
     becomes the program's table (both designs, the report's time), the rest of the file is as it was."""
