@@ -25,7 +25,7 @@ from mjheli.control.controller import HoverController
 from mjheli.flights import flight
 from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, replay
 from mjheli.physics.frames import flip_yz
-from mjheli.physics.state import POSITION, VELOCITY, U
+from mjheli.physics.state import INPUT_NAMES, POSITION, VELOCITY, U
 from mjheli.recording import viewer
 
 from rrd import read_columns, series
@@ -74,14 +74,14 @@ def test_fly_recording_holds_the_flight_exactly(flown, same_flight):
     columns = read_columns(path)
     entities = {entity for entity, _ in columns}
     for entity in ("world/mujoco", "world/reference", "signals/velocity/mujoco", "signals/velocity/reference",
-                   "signals/inputs/applied", "description"):
+                   "signals/inputs/u_lat/applied", "description"):
         assert f"/{entity}" in entities, entity
     nanoseconds = np.round(trajectory.time * 1e9).astype(np.int64)
     assert len(nanoseconds) == 51 and nanoseconds[-1] == 1_000_000_000
     for entity, expected in [
         ("signals/velocity/mujoco", trajectory.state[:, VELOCITY]),
         ("signals/velocity/reference", reference_states[:, VELOCITY]),
-        ("signals/inputs/applied", trajectory.applied),
+        *((f"signals/inputs/{name}/applied", trajectory.applied[:, [i]]) for i, name in enumerate(INPUT_NAMES)),
     ]:
         times, values = series(columns, entity)
         np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)

@@ -2,17 +2,37 @@
 
 from __future__ import annotations
 
+import dataclasses
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
 from mjheli import R50, ReferenceModel, trim
-from mjheli.flights.trajectory import Trajectory
+from mjheli.flights.trajectory import Mission, Trajectory
 from mjheli.physics.frames import euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco
-from mjheli.physics.state import EULER, INPUT_NAMES, MEASUREMENT_NAMES, PHI, POSITION, STATE_NAMES, U_LAT, VELOCITY
-from mjheli.recording.flight_recording import blueprint, log_flight, new_stream, save_recording
+from mjheli.physics.params import load_params
+from mjheli.physics.state import (
+    BETA_CR1C,
+    BETA_CR1C_DOT,
+    BETA_CR1S,
+    BETA_CR1S_DOT,
+    EULER,
+    INPUT_NAMES,
+    MEASUREMENT_NAMES,
+    PHI,
+    POSITION,
+    STATE_NAMES,
+    U_LAT,
+    U_PED,
+    VELOCITY,
+)
+from mjheli.recording.flight_recording import log_flight, new_stream, save_recording
+from mjheli.recording.layout import DOT_EVERY, input_units
 
-from rrd import read_columns, series
+from rrd import read_columns, read_views, series
 
 SAMPLE = 0.02  # s, the controller's period
 ESTIMATE_NAMES = ("u", "v", "w", "phi", "theta")
@@ -30,6 +50,7 @@ def _fly(offset: dict[int, float], seconds: float = 2.0) -> tuple[np.ndarray, np
     times = SAMPLE * np.arange(n)
     commanded = np.tile(hover.inputs, (n, 1))
     commanded[-5:, U_LAT] = 0.3  # beyond the 0.175 rad limit
+    commanded[-3:, U_PED] = -450.0  # a spike far beyond the -52 N limit (issue 22)
     applied = np.clip(commanded, R50.input_limits[:, 0], R50.input_limits[:, 1])
     states = [model.state]
     for inputs in applied[:-1]:
@@ -70,26 +91,34 @@ def test_the_signals_hold_both_models_on_the_sim_time_timeline(flight, recording
         ("signals/velocity/reference", reference_states[:, VELOCITY]),
         ("signals/difference/velocity/reference", trajectory.state[:, VELOCITY] - reference_states[:, VELOCITY]),
         ("signals/attitude/reference", reference_states[:, EULER]),
-        ("signals/inputs/applied", trajectory.applied),
-        ("signals/inputs/commanded", trajectory.commanded),
-        ("signals/estimate", trajectory.estimate),
-        ("signals/measurement", trajectory.measurement),
+        ("signals/control_rotor_flap/mujoco", trajectory.state[:, [BETA_CR1S, BETA_CR1C]]),
+        ("signals/control_rotor_flap_rate/reference", reference_states[:, [BETA_CR1S_DOT, BETA_CR1C_DOT]]),
+        *((f"signals/inputs/{name}/applied", trajectory.applied[:, [i]]) for i, name in enumerate(INPUT_NAMES)),
+        *((f"signals/inputs/{name}/commanded", trajectory.commanded[:, [i]]) for i, name in enumerate(INPUT_NAMES)),
+        ("signals/estimate/velocity", trajectory.estimate[:, :3]),
+        ("signals/estimate/attitude", trajectory.estimate[:, 3:5]),
+        ("signals/measurement/velocity", trajectory.measurement[:, :3]),
+        ("signals/measurement/rates", trajectory.measurement[:, 3:6]),
+        ("signals/measurement/attitude", trajectory.measurement[:, 6:7]),
     ]:
         times, values = series(columns, entity)
         np.testing.assert_array_equal(times, nanoseconds, err_msg=entity)
         np.testing.assert_array_equal(values, expected, err_msg=entity)  # Scalars are float64: exact
     assert np.abs(trajectory.commanded - trajectory.applied).max() > 0.1  # the test saturates
-    times, limits = series(columns, "signals/inputs/upper")
-    np.testing.assert_array_equal(times, nanoseconds[[0, -1]])
-    np.testing.assert_array_equal(limits, [R50.input_limits[:, 1]] * 2)
+    for i, name in enumerate(INPUT_NAMES):
+        for bound, limit in zip(("lower", "upper"), R50.input_limits[i]):
+            times, limits = series(columns, f"signals/inputs/{name}/{bound}")
+            np.testing.assert_array_equal(times, nanoseconds[[0, -1]])
+            np.testing.assert_array_equal(limits, [[limit]] * 2)
 
 
 def test_series_are_named_by_the_state_layout(recording):
     _, columns = recording
     _, names = columns[("/signals/velocity/reference", "SeriesLines:names")]
     assert names == [["u (reference)", "v (reference)", "w (reference)"]]
-    _, names = columns[("/signals/inputs/applied", "SeriesLines:names")]
-    assert names == [[f"{name} (applied)" for name in INPUT_NAMES]]
+    for name in INPUT_NAMES:
+        _, names = columns[(f"/signals/inputs/{name}/applied", "SeriesLines:names")]
+        assert names == [[f"{name} (applied)"]]
 
 
 def test_the_pose_is_in_mujocos_z_up_world(flight, recording):
@@ -123,7 +152,6 @@ def test_log_flight_without_reference_and_to_an_in_memory_stream(flight):
     stream = new_stream()
     log_flight(stream, trajectory, None, description="no reference")
     stream.flush()
-    blueprint()  # builds on its own
     for wrong in (np.vstack([trajectory.state, trajectory.state[:1]]), trajectory.state[:0], trajectory.state[:, :-1]):
         with pytest.raises(ValueError, match=r"replays\['reference'\] must have shape \(M, 19\) with 1 <= M <= 101"):
             log_flight(stream, trajectory, {"reference": wrong})
@@ -157,3 +185,136 @@ def test_a_replay_that_stopped_early_is_kept_up_to_there_and_marked(flight, tmp_
     assert columns[("/events", "TextLog:level")][1] == [["WARN"]]
     _, description = columns[("/description", "TextDocument:text")]
     assert f"- {note} (see `events`)" in description[-1][0]
+
+
+UNIT = re.compile(r" \[(m|m/s|m/s\^2|rad|rad/s|N)\](: .+)?$")  # "title [unit]" and the series' key
+
+
+def _hold(trajectory: Trajectory, wind: float) -> Trajectory:
+    """`trajectory` as a hold of its start point with ideal sensors, in a steady north wind of `wind` m/s."""
+    n = len(trajectory.time)
+    point = trajectory.state[0, POSITION]
+    mission = Mission(
+        air=np.tile([wind, 0.0, 0.0, 0.0, 0.0, 0.0], (n, 1)), gps_position=trajectory.state[:, POSITION],
+        gps_velocity=np.zeros((n, 3)), gyro=trajectory.state[:, 9:12], accel=np.zeros((n, 3)), heading=trajectory.state[:, 8],
+        asked_velocity=np.zeros((n, 3)), target=np.tile(point, (n, 1)), servo=trajectory.applied, waypoints=point[None, :],
+        navigation=None, navigation_covariance=None, sensor_errors=np.zeros((n, 10)), sensors="ideal", conditions=None,
+    )
+    return dataclasses.replace(trajectory, mission=mission)
+
+
+def _entities(columns) -> set[str]:
+    return {entity.removeprefix("/") for entity, _ in columns}
+
+
+def _check_views(path, columns) -> list[dict]:
+    """The blueprint's views: every time series titled with its unit, every origin with data under it."""
+    views = read_views(path)
+    entities = _entities(columns)
+    for view in views:
+        assert any(e == view["origin"] or e.startswith(view["origin"] + "/") for e in entities), view
+        if view["kind"] == "TimeSeries":
+            assert UNIT.search(view["name"]), view["name"]
+    return views
+
+
+def test_the_blueprint_shows_only_what_was_logged_each_panel_with_its_unit(recording):
+    """Still air (issue 22): the states with a difference panel each, the inputs, the rotor and the
+    controller; no conditions, sensors, guidance or navigation; no events view when nothing stopped."""
+    path, columns = recording
+    views = _check_views(path, columns)
+    origins = {view["origin"] for view in views}
+    assert not any(o.startswith(("signals/conditions", "signals/sensors", "signals/navigation", "signals/guidance")) for o in origins)
+    assert "events" not in origins and ("/events", "TextLog:text") not in columns
+    for quantity in ("position", "velocity", "attitude", "rates", "control_rotor_flap", "control_rotor_flap_rate"):
+        assert {f"signals/{quantity}", f"signals/difference/{quantity}"} <= origins
+    names = {view["origin"]: view["name"] for view in views}
+    assert names["signals/velocity"] == "velocity [m/s]: u red, v blue, w green; mujoco line, reference dots"
+    assert names["signals/control_rotor_flap_rate"].startswith("control-rotor flap rates [rad/s]: beta_CR1s_dot red")
+    assert names["signals/inputs/u_ped"].startswith("u_ped [N]: ")
+    assert names["signals/estimate/velocity"] == "estimate: velocity [m/s]: u red, v blue, w green"
+    [eye] = [view["eye"] for view in views if view["kind"] == "3D"]
+    assert eye["look_target"] == pytest.approx(_path_centre(columns), abs=1e-6)
+
+
+def _path_centre(columns) -> np.ndarray:
+    points = np.vstack([np.array(strip) for entity in ("world/path/mujoco", "world/path/reference")
+                        for strip in columns[(f"/{entity}", "LineStrips3D:strips")][1][0]])
+    return (points.min(axis=0) + points.max(axis=0)) / 2.0
+
+
+def test_the_replay_is_shown_as_dots_of_a_lighter_shade_of_the_flights_hue(flight, recording):
+    """The flight a line, the replay dots every DOT_EVERY samples in a lighter shade, the replay's own
+    line logged at every sample but left out of the panel, and the title says which is which."""
+    trajectory, reference_states = flight
+    path, columns = recording
+    views = {view["origin"]: view for view in read_views(path)}
+    for quantity in ("velocity", "attitude", "thrust"):
+        flight_colors = columns[(f"/signals/{quantity}/mujoco", "SeriesLines:colors")][1][0]
+        dots = columns[(f"/signals/{quantity}/reference_dots", "SeriesPoints:colors")][1][0]
+        assert all(a != b for a, b in zip(flight_colors, dots)), quantity
+        assert f"- signals/{quantity}/reference" in views[f"signals/{quantity}"]["query"]
+        assert views[f"signals/{quantity}"]["name"].endswith("mujoco line, reference dots")
+    times, dotted = series(columns, "signals/velocity/reference_dots")
+    np.testing.assert_array_equal(dotted, reference_states[::DOT_EVERY, VELOCITY])
+    np.testing.assert_array_equal(times, np.round(trajectory.time[::DOT_EVERY] * 1e9).astype(np.int64))
+    velocity = columns[("/signals/velocity/mujoco", "SeriesLines:colors")][1][0]
+    assert columns[("/signals/difference/velocity/reference", "SeriesLines:colors")][1][0] == velocity  # same hue per state
+    assert columns[("/world/mujoco/body", "Boxes3D:labels")][1] == [["mujoco"]]
+    assert columns[("/world/reference/body", "Boxes3D:labels")][1] == [["reference (replay)"]]
+
+
+def test_the_commanded_input_is_shown_clipped_and_kept_raw(flight, recording):
+    """u_ped commanded to -450 N against +-52 N limits: shown at most one range (104 N) beyond a
+    limit, -156 N; the raw value logged unchanged; the raw entity is not in the panel."""
+    trajectory, _ = flight
+    path, columns = recording
+    _, shown = series(columns, "signals/inputs/u_ped/commanded_shown")
+    _, raw = series(columns, "signals/inputs/u_ped/commanded")
+    np.testing.assert_array_equal(raw[:, 0], trajectory.commanded[:, U_PED])
+    assert raw[:, 0].min() == -450.0 and shown[:, 0].min() == -156.0
+    np.testing.assert_array_equal(shown[:, 0], np.clip(trajectory.commanded[:, U_PED], -156.0, 156.0))
+    _, shown = series(columns, "signals/inputs/u_lat/commanded_shown")
+    np.testing.assert_array_equal(shown[:, 0], trajectory.commanded[:, U_LAT])  # 0.3 rad lies within 0.175 + 0.35
+    [panel] = [view for view in read_views(path) if view["origin"] == "signals/inputs/u_ped"]
+    assert panel["query"] == ["$origin/**", "- signals/inputs/u_ped/commanded"] and "1 x their range" in panel["name"]
+    assert columns[("/signals/inputs/u_ped/applied", "SeriesLines:colors")] != columns[("/signals/inputs/u_ped/commanded_shown",
+                                                                                          "SeriesLines:colors")]
+
+
+def test_the_pedal_panel_takes_the_files_unit():
+    flight_model = load_params(Path(__file__).parent.parent / "mjheli" / "models" / "r50-flight.toml")
+    assert input_units(R50) == ("rad", "rad", "rad", "N") and input_units(flight_model) == ("rad", "rad", "rad", "rad")
+
+
+def test_a_hold_in_wind_draws_its_p95_error_circle_and_labels_the_wind(flight, tmp_path):
+    trajectory, reference_states = flight
+    hold = _hold(trajectory, wind=8.0)
+    path = save_recording(hold, {"reference": reference_states}, tmp_path / "hold.rrd")
+    columns = read_columns(path)
+    views = _check_views(path, columns)
+    origins = {view["origin"] for view in views}
+    assert {"signals/conditions/wind", "signals/guidance/asked_velocity"} <= origins
+    assert "signals/conditions/wind_rotation" not in origins and not any(o.startswith("signals/sensors") for o in origins)  # ideal
+    distance = np.hypot(*(trajectory.state[:, :2] - trajectory.state[0, :2]).T)
+    p95 = np.percentile(distance, 95)
+    assert p95 > 0.01  # the test flight drifts
+    [[ring]] = columns[("/world/path/hold_error", "LineStrips3D:strips")][1]
+    centre = flip_yz(*trajectory.state[0, POSITION])
+    np.testing.assert_allclose(np.linalg.norm(np.array(ring)[:, :2] - centre[:2], axis=1), p95, rtol=1e-6)
+    assert columns[("/world/path/hold_error", "LineStrips3D:labels")][1] == [[f"p95 = {p95:.2f} m"]]
+    assert columns[("/world/wind", "Arrows3D:labels")][1] == [["wind"]]
+    assert columns[("/world/path/target", "Points3D:labels")][1] == [["target"]]
+    assert columns[("/world/path/waypoints", "Points3D:labels")][1] == [["hold point"]]
+
+
+def test_the_description_lists_the_commands_summary_first(tmp_path, flight):
+    trajectory, _ = flight
+    summary = "mjheli fly: case 8, derived design, 2 s on the MuJoCo plant\n  time to hover: 4.34 s\n  samples saturated: u_lat 5%"
+    columns = read_columns(save_recording(trajectory, None, tmp_path / "d.rrd", description=summary))
+    text = columns[("/description", "TextDocument:text")][1][-1][0]
+    lines = text.splitlines()
+    assert lines[:6] == ["# mjheli flight", "", "**mjheli fly: case 8, derived design, 2 s on the MuJoCo plant**", "",
+                         "- time to hover: 4.34 s", "- samples saturated: u_lat 5%"]
+    views = read_views(tmp_path / "d.rrd")
+    assert not any(view["origin"].startswith("signals/difference") for view in views)  # no replay, no differences

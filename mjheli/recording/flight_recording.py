@@ -14,20 +14,29 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     world/<plant>/main_rotor                 disc of radius R at the hub, tilted with the TPP
     world/<plant>/thrust                     main-rotor force from the hub (hover thrust draws 1 m)
     world/<plant>/tail_rotor                 tail-rotor force at x_b = -l_t (pedal limit draws 2 R)
-    world/path/<plant>                       flown path (static)
-    signals/<group>/<plant>                  state groups of `GROUPS`, rotor groups of `ROTOR_GROUPS`
-    signals/difference/<group>/<replay>      flight - replay, per state group
-    signals/inputs/{commanded,applied}       u_lat u_long u_col u_ped
-    signals/inputs/{lower,upper}             saturation limits (the parameter file's Table 9.1)
-    signals/estimate, signals/measurement    the controller's estimate and measured outputs
-  a flight in real conditions (`mjheli.flights.mission`) adds:
-    world/wind                               the air's velocity at the helicopter (0.2 m per m/s)
-    world/path/waypoints, world/path/target  the path to fly and the reference point on it
-    signals/conditions/wind                  the air's motion, WIND_NAMES
+    world/path/<plant>                       flown path (static; the flight's shaded by time)
+    signals/<quantity>/<plant>               the state by layout.QUANTITIES (states tab), the rotor by
+                                             `ROTOR_GROUPS` (rotor tab), at every sample
+    signals/<quantity>/<replay>_dots         a replay's, as shown: dots at every DOT_EVERY-th sample
+    signals/difference/<quantity>/<replay>   flight - replay, per state quantity
+    signals/inputs/<input>/applied           what the plant got, per input of INPUT_NAMES
+    signals/inputs/<input>/commanded         the controller's output, raw (not shown)
+    signals/inputs/<input>/commanded_shown   the same clipped to the limits +- COMMANDED_MARGIN ranges
+    signals/inputs/<input>/{lower,upper}     saturation limits (the parameter file's Table 9.1)
+    signals/{estimate,measurement}/<quantity> the controller's estimate and measured outputs
+  a flight in real conditions (`mjheli.flights.mission`) adds, where there is something to show:
+    world/wind, signals/conditions/wind      the air's velocity (an arrow of 0.2 m per m/s at the
+                                             helicopter), where the air moves
+    signals/conditions/wind_rotation         turbulence's rotation, where there is some
     signals/sensors/<sensor>/{measured,true} gyro, compass, GPS position and velocity against the
-                                             truth; the accelerometer's specific force
+                                             truth; the accelerometer's specific force (sensors
+                                             that are not ideal)
+    signals/navigation/<quantity>/{estimated,true}  the navigation filter (sensors that are not ideal)
+    world/path/waypoints, world/path/target  the path to fly and the reference point on it (waypoints)
+    world/path/hold_error                    a hold's circle of the 95th percentile horizontal error
     signals/guidance/asked_velocity          what the position loop asked of the hover controller
 
+The blueprint (`mjheli.recording.layout`) has a panel for exactly what was logged, one unit each.
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
 the `sim_time` timeline (seconds); styles are static. A replay that stopped following the flight
 is drawn up to its last good sample.
@@ -40,17 +49,18 @@ previous NAME.
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 import rerun_bindings
 from rerun.chunk import RrdReader
 from rerun.error_utils import RerunWarning
 
+from mjheli.control.guidance import path_error
 from mjheli.errors import RecordingError
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
@@ -61,10 +71,10 @@ from mjheli.physics.state import (
     BETA_1S,
     BETA_CR1C,
     BETA_CR1S,
-    CONTROL_ROTOR,
     EULER,
     INPUT_NAMES,
     MEASUREMENT_NAMES,
+    N_STATES,
     POSITION,
     PSI,
     R_FB,
@@ -84,18 +94,38 @@ from mjheli.physics.state import (
     W,
 )
 from mjheli.recording.files import check_target, replace_whole
+from mjheli.recording.layout import (
+    APPLIED_COLOR,
+    COMMANDED_COLOR,
+    COMMANDED_MARGIN,
+    DOT_EVERY,
+    DOT_SIZE,
+    FLIGHT_WIDTH,
+    HUES,
+    LIMIT_COLOR,
+    QUANTITIES,
+    REPLAY_WIDTH,
+    SERIES_WIDTH,
+    STATE_TAB,
+    Layout,
+    blueprint,
+    eye,
+    input_units,
+    series_key,
+    tint,
+)
 
 APPLICATION_ID = "mjheli"
 TIMELINE = "sim_time"
-GROUPS = {"position": POSITION, "velocity": VELOCITY, "attitude": EULER, "rates": RATES, "control_rotor": CONTROL_ROTOR}
-SENSOR_PANELS = ("gyro", "accel", "compass", "gps_position", "gps_velocity")
-NAVIGATION_PANELS = ("position", "velocity", "attitude", "gyro_bias", "accel_bias", "gps_drift", "compass_drift")
 _WIND_SCALE = 0.2  # m of arrow per m/s of wind
-ROTOR_GROUPS = {"thrust": ("T",), "flapping": ("beta_1s", "beta_1c"), "tail_rotor": ("T_TR",)}
-_FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (120, 170, 255, 90)  # replays: ghosts
-_SERIES_COLORS = ((228, 26, 28), (55, 126, 184), (77, 175, 74), (152, 78, 163))
-_FLIGHT_WIDTH, _REPLAY_WIDTH = 2.0, 1.0
-_LIMIT_COLOR = (128, 128, 128)
+ROTOR_GROUPS = {  # the rotor evaluated on each sample: (panel title, series, unit)
+    "thrust": ("main-rotor thrust", ("T",), "N"),
+    "flapping": ("main-rotor flapping", ("beta_1s", "beta_1c"), "rad"),
+    "tail_rotor": ("tail-rotor thrust", ("T_TR",), "N"),
+}
+_FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (60, 120, 255, 255)  # the flight's helicopter orange, a replay's blue
+_GHOST_SCALE = 1.15  # a replay's airframe is drawn this much larger, as a wireframe
+_PATH_PIECES = 32  # the flight's path is shaded by time in this many pieces
 ENCODE_TIMEOUT = 60.0  # s for rerun to encode a recording in memory; a 20 s flight takes about 0.05 s
 
 
@@ -163,15 +193,16 @@ def log_flight(
     *,
     description: str = "",
     params: Params = R50,
-) -> None:
-    """Log one flight and the blueprint to `stream` (None: rerun's current recording).
+) -> Layout:
+    """Log one flight and its blueprint to `stream` (None: rerun's current recording); returns the
+    layout the blueprint was built from.
 
     `replays` maps a plant name to the (M, N_STATES) states of that plant flown open loop with
     `flight.applied`, at the flight's first M sample times, 1 <= M <= N (`mjheli.flights.flight.replay`,
     or the `states` of its ReplayDivergedError); each is drawn beside the flight, labelled by its
     plant, with its difference from the flight. A replay that stopped early (M < N) is kept up to
     there, and the sample where it stopped is marked in `events` and the description. `params`
-    is the helicopter that flew: airframe, arrows and the input limits come from it.
+    is the helicopter that flew: airframe, arrows, the input limits and the pedal's unit come from it.
     """
     rec = {"recording": stream}
     flown = np.asarray(flight.state, dtype=float)
@@ -187,8 +218,8 @@ def log_flight(
     time = np.asarray(flight.time, dtype=float)
     applied = np.asarray(flight.applied, dtype=float)
     stopped = {name: len(s) for name, s in states.items() if len(s) < len(flown)}  # name -> rows kept
+    layout = Layout()
 
-    rr.send_blueprint(blueprint(), **rec)
     rr.log(
         "description",
         rr.TextDocument(_markdown(flight, list(states)[1:], stopped, description, params), media_type=rr.MediaType.MARKDOWN),
@@ -197,19 +228,25 @@ def log_flight(
     )
     rr.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True, **rec)
 
+    pair = _pair(flight.plant, list(states)[1:])
     for model, state in states.items():
         replayed = model != flight.plant
-        width = _REPLAY_WIDTH if replayed else _FLIGHT_WIDTH
-        model_times = [rr.TimeColumn(TIMELINE, duration=time[: len(state)])]
-        _log_pose(rec, model_times, model, state, applied[: len(state)], params, replayed=replayed)
-        for group, indices in GROUPS.items():
-            _log_series(rec, model_times, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model,
-                        width=width)
+        model_time = time[: len(state)]
+        model_times = [rr.TimeColumn(TIMELINE, duration=model_time)]
+        _log_pose(rec, layout, model_time, model, state, applied[: len(state)], params, replayed=replayed, pair=pair)
+        for group in STATE_TAB:
+            title, indices, unit = QUANTITIES[group]
+            hidden = _log_model_series(rec, model_time, f"signals/{group}/{model}", state[:, indices], STATE_NAMES[indices], model,
+                                       replayed=replayed)
+            layout.add("states", f"signals/{group}", title, unit, key=series_key(STATE_NAMES[indices], pair), hidden=hidden)
         if replayed:
             difference = flown[: len(state)] - state
-            for group, indices in GROUPS.items():
+            for group in STATE_TAB:
+                title, indices, unit = QUANTITIES[group]
                 _log_series(rec, model_times, f"signals/difference/{group}/{model}", difference[:, indices],
-                            STATE_NAMES[indices])
+                            STATE_NAMES[indices], f"{flight.plant} - {model}")
+                layout.add("states", f"signals/difference/{group}", f"{title}, {flight.plant} - {model}", unit,
+                           key=series_key(STATE_NAMES[indices]), below=f"signals/{group}")
     if stopped:
         rr.send_columns(
             "events",
@@ -220,141 +257,187 @@ def log_flight(
         )
 
     times = [rr.TimeColumn(TIMELINE, duration=time)]
-
-    for kind in ("commanded", "applied"):
-        _log_series(rec, times, f"signals/inputs/{kind}", getattr(flight, kind), INPUT_NAMES, kind)
-    ends = [rr.TimeColumn(TIMELINE, duration=[flight.time[0], flight.time[-1]])]
-    for bound, values in zip(("lower", "upper"), params.input_limits.T):
-        _log_series(
-            rec, ends, f"signals/inputs/{bound}", np.tile(values, (2, 1)), INPUT_NAMES, bound, color=_LIMIT_COLOR
-        )
-    _log_series(rec, times, "signals/estimate", flight.estimate, tuple(flight.estimate_names))
-    _log_series(rec, times, "signals/measurement", flight.measurement, MEASUREMENT_NAMES)
+    _log_inputs(rec, layout, times, flight, params)
+    _log_by_quantity(rec, layout, times, "estimate", flight.estimate, tuple(flight.estimate_names))
+    _log_by_quantity(rec, layout, times, "measurement", flight.measurement, MEASUREMENT_NAMES)
+    paths = [np.array([flip_yz(*row) for row in state[:, POSITION]]) for state in states.values()]
     if flight.mission is not None:
-        _log_mission(rec, times, flight)
+        paths.extend(_log_mission(rec, layout, times, flight))
+    rr.send_blueprint(blueprint(layout, eye(np.vstack(paths)), events=bool(stopped), duration=float(time[-1])), **rec)
+    return layout
 
 
-def _log_mission(rec: dict, times: list, flight: Trajectory) -> None:
-    """A flight in real conditions: the air's motion, each sensor against the truth it measures,
-    and the path: waypoints, the reference point and the asked velocity; the wind as an arrow at
-    the helicopter."""
+def _log_inputs(rec: dict, layout: Layout, times: list, flight: Trajectory, params: Params) -> None:
+    """Per input: what the plant got, the limits as lines, and the commanded value both raw (logged,
+    not shown) and clipped for display to the limits widened by COMMANDED_MARGIN ranges each way,
+    so that a spike does not squash the rest to a line."""
+    ends = [rr.TimeColumn(TIMELINE, duration=[flight.time[0], flight.time[-1]])]
+    commanded, applied = np.asarray(flight.commanded, dtype=float), np.asarray(flight.applied, dtype=float)
+    for i, (name, unit) in enumerate(zip(INPUT_NAMES, input_units(params))):
+        lower, upper = params.input_limits[i]
+        margin = COMMANDED_MARGIN * (upper - lower)
+        root = f"signals/inputs/{name}"
+        _log_series(rec, times, f"{root}/applied", applied[:, i], (name,), "applied", color=APPLIED_COLOR, width=FLIGHT_WIDTH)
+        _log_series(rec, times, f"{root}/commanded", commanded[:, i], (name,), "commanded", color=COMMANDED_COLOR)
+        _log_series(rec, times, f"{root}/commanded_shown", np.clip(commanded[:, i], lower - margin, upper + margin), (name,),
+                    f"commanded, shown within limits +- {COMMANDED_MARGIN:g} range", color=COMMANDED_COLOR, width=REPLAY_WIDTH)
+        for bound, value in (("lower", lower), ("upper", upper)):
+            _log_series(rec, ends, f"{root}/{bound}", [value, value], (name,), f"{bound} limit", color=LIMIT_COLOR, width=REPLAY_WIDTH)
+        layout.add("inputs", root, name, unit, hidden=(f"{root}/commanded",),
+                   key=f"applied blue, commanded orange (shown within the limits +- {COMMANDED_MARGIN:g} x their range), limits grey")
+
+
+def _log_by_quantity(rec: dict, layout: Layout, times: list, kind: str, values, names: tuple[str, ...]) -> None:
+    """Columns of `values` named by state names, one entity and panel of the controller tab per
+    quantity of `QUANTITIES`: signals/<kind>/<quantity>."""
+    values = np.asarray(values, dtype=float).reshape(-1, len(names))
+    indices = {name: i for i, name in enumerate(STATE_NAMES)}
+    unknown = [name for name in names if name not in indices]
+    if unknown:
+        raise ValueError(f"{kind} names {unknown} are not state names: the recording cannot tell their units")
+    for group, (title, state_indices, unit) in QUANTITIES.items():
+        chosen = [j for j, name in enumerate(names) if indices[name] in range(N_STATES)[state_indices]]
+        if chosen:
+            chosen_names = tuple(names[j] for j in chosen)
+            _log_series(rec, times, f"signals/{kind}/{group}", values[:, chosen], chosen_names, kind)
+            layout.add("controller", f"signals/{kind}/{group}", f"{kind}: {title}", unit, key=series_key(chosen_names))
+
+
+def _log_mission(rec: dict, layout: Layout, times: list, flight: Trajectory) -> list[np.ndarray]:
+    """A flight in real conditions: the air's motion (where it moves), each sensor against the truth
+    it measures (where the sensors are not ideal), and the path: waypoints, the reference point and
+    the asked velocity, with the hold's error circle; the wind as an arrow at the helicopter. Returns
+    the points drawn in 3D (MuJoCo world) for the camera."""
     mission, state = flight.mission, np.asarray(flight.state, dtype=float)
-    _log_series(rec, times, "signals/conditions/wind", mission.air, WIND_NAMES)
-    true_ned = np.array([rotate(body_to_earth(*row[EULER]), *row[VELOCITY]) for row in state])
-    pairs = {
-        "gyro": (mission.gyro, state[:, RATES], ("p", "q", "r")),
-        "gps_position": (mission.gps_position, state[:, POSITION], ("north", "east", "down")),
-        "gps_velocity": (mission.gps_velocity, true_ned, ("north", "east", "down")),
-        "compass": (mission.heading[:, None], state[:, [PSI]], ("psi",)),
-    }
-    for name, (measured, truth, names) in pairs.items():
-        _log_series(rec, times, f"signals/sensors/{name}/measured", measured, names, "measured")
-        _log_series(rec, times, f"signals/sensors/{name}/true", truth, names, "true", color=_LIMIT_COLOR)
-    _log_series(rec, times, "signals/sensors/accel/measured", mission.accel, ("x", "y", "z"), "measured")
-    if mission.navigation is not None:
-        _log_navigation(rec, times, mission, state, true_ned)
-    _log_series(rec, times, "signals/guidance/asked_velocity", mission.asked_velocity, ("north", "east", "down"))
-    if mission.waypoints is not None:
-        points = np.array([flip_yz(*row) for row in mission.waypoints])
-        rr.log("world/path/waypoints", rr.LineStrips3D([points], colors=[_LIMIT_COLOR], radii=[0.03]),
-               rr.Points3D(points, colors=[_LIMIT_COLOR], radii=[0.08]), static=True, **rec)
-        targets = np.array([flip_yz(*row) for row in mission.target])
-        rr.send_columns("world/path/target", indexes=times, columns=rr.Points3D.columns(positions=targets), **rec)
     origins = np.array([flip_yz(*row) for row in state[:, POSITION]])
-    arrows = np.array([flip_yz(*row) for row in mission.air[:, :3]]) * _WIND_SCALE
-    rr.send_columns("world/wind", indexes=times, columns=rr.Arrows3D.columns(origins=origins, vectors=arrows), **rec)
+    for quantity, columns, unit in (("wind", slice(0, 3), "m/s"), ("wind_rotation", slice(3, 6), "rad/s")):
+        if np.any(mission.air[:, columns]):
+            _log_series(rec, times, f"signals/conditions/{quantity}", mission.air[:, columns], WIND_NAMES[columns])
+            layout.add("conditions", f"signals/conditions/{quantity}", quantity.replace("_", " "), unit,
+                       key=series_key(WIND_NAMES[columns]))
+    if np.any(mission.air[:, :3]):
+        arrows = np.array([flip_yz(*row) for row in mission.air[:, :3]]) * _WIND_SCALE
+        rr.log("world/wind", rr.Arrows3D.from_fields(labels=["wind"], show_labels=True, colors=[HUES[1]], radii=[0.03]),
+               static=True, **rec)
+        rr.send_columns("world/wind", indexes=times, columns=rr.Arrows3D.columns(origins=origins, vectors=arrows), **rec)
+    true_ned = np.array([rotate(body_to_earth(*row[EULER]), *row[VELOCITY]) for row in state])
+    if mission.navigation is not None:  # sensors that are not ideal
+        ned = ("north", "east", "down")
+        pairs = {  # name: (measured, truth or None, series names, unit)
+            "gyro": (mission.gyro, state[:, RATES], ("p", "q", "r"), "rad/s"),
+            "accel": (mission.accel, None, ("x", "y", "z"), "m/s^2"),
+            "compass": (mission.heading[:, None], state[:, [PSI]], ("psi",), "rad"),
+            "gps_position": (mission.gps_position, state[:, POSITION], ned, "m"),
+            "gps_velocity": (mission.gps_velocity, true_ned, ned, "m/s"),
+        }
+        for name, (measured, truth, names, unit) in pairs.items():
+            _log_series(rec, times, f"signals/sensors/{name}/measured", measured, names, "measured")
+            if truth is not None:
+                _log_series(rec, times, f"signals/sensors/{name}/true", truth, names, "true", tinted=True, width=REPLAY_WIDTH)
+            layout.add("conditions", f"signals/sensors/{name}", name.replace("_", " "), unit,
+                       key=series_key(names, "measured line" + ("" if truth is None else ", true lighter and thinner")))
+        _log_navigation(rec, layout, times, mission, state, true_ned)
+    if mission.waypoints is None:
+        return []
+    _log_series(rec, times, "signals/guidance/asked_velocity", mission.asked_velocity, ("north", "east", "down"))
+    layout.add("controller", "signals/guidance/asked_velocity", "guidance: asked velocity", "m/s",
+               key=series_key(("north", "east", "down")))
+    points = np.array([flip_yz(*row) for row in mission.waypoints])
+    hold = bool(np.all(mission.waypoints == mission.waypoints[0]))
+    labels = ["hold point"] if hold else [f"waypoint {i}" for i in range(len(points))]
+    rr.log("world/path/waypoints", rr.LineStrips3D([points], colors=[LIMIT_COLOR], radii=[0.01]),
+           rr.Points3D(points[: len(labels)], colors=[LIMIT_COLOR], radii=[0.05], labels=labels, show_labels=True), static=True, **rec)
+    targets = np.array([flip_yz(*row) for row in mission.target])
+    rr.log("world/path/target", rr.Points3D.from_fields(labels=["target"], show_labels=True, colors=[HUES[2]], radii=[0.06]),
+           static=True, **rec)
+    rr.send_columns("world/path/target", indexes=times, columns=rr.Points3D.columns(positions=targets), **rec)
+    if hold:
+        radius = hold_error_p95(state, mission.waypoints[0])
+        circle = np.linspace(0.0, 2.0 * math.pi, 65)
+        ring = points[0] + np.c_[radius * np.cos(circle), radius * np.sin(circle), np.zeros_like(circle)]
+        rr.log("world/path/hold_error", rr.LineStrips3D([ring], colors=[HUES[0]], radii=[0.01], labels=[f"p95 = {radius:.2f} m"],
+                                                        show_labels=True), static=True, **rec)
+        return [points, ring]
+    return [points]
 
 
-def _log_navigation(rec: dict, times: list, mission, state: np.ndarray, true_ned: np.ndarray) -> None:
+def hold_error_p95(state: np.ndarray, point: np.ndarray) -> float:
+    """95th percentile [m] over the flight of the true position's horizontal distance to the hold point (NED)."""
+    return float(np.percentile(path_error(np.asarray(state)[:, POSITION], np.asarray(point)[None, :]), 95))
+
+
+def _log_navigation(rec: dict, layout: Layout, times: list, mission, state: np.ndarray, true_ned: np.ndarray) -> None:
     """The navigation filter's estimates against the truth: position, velocity, attitude, the sensors' biases and drifts."""
     nominal, errors = mission.navigation, mission.sensor_errors
     euler = np.array([quaternion_to_euler(*row[6:10]) for row in nominal])
     axes, ned = ("x", "y", "z"), ("north", "east", "down")
-    pairs = {  # one per NAVIGATION_PANELS
-        "position": (nominal[:, 0:3], state[:, POSITION], ned),
-        "velocity": (nominal[:, 3:6], true_ned, ned),
-        "attitude": (euler, state[:, EULER], ("phi", "theta", "psi")),
-        "gyro_bias": (nominal[:, 10:13], errors[:, 0:3], axes),
-        "accel_bias": (nominal[:, 13:16], errors[:, 3:6], axes),
-        "gps_drift": (nominal[:, 16:19], errors[:, 6:9], ned),
-        "compass_drift": (nominal[:, 19:20], errors[:, 9:10], ("psi",)),
+    pairs = {  # name: (estimated, truth, series names, unit)
+        "position": (nominal[:, 0:3], state[:, POSITION], ned, "m"),
+        "velocity": (nominal[:, 3:6], true_ned, ned, "m/s"),
+        "attitude": (euler, state[:, EULER], ("phi", "theta", "psi"), "rad"),
+        "gyro_bias": (nominal[:, 10:13], errors[:, 0:3], axes, "rad/s"),
+        "accel_bias": (nominal[:, 13:16], errors[:, 3:6], axes, "m/s^2"),
+        "gps_drift": (nominal[:, 16:19], errors[:, 6:9], ned, "m"),
+        "compass_drift": (nominal[:, 19:20], errors[:, 9:10], ("psi",), "rad"),
     }
-    for name, (estimated, truth, names) in pairs.items():
+    for name, (estimated, truth, names, unit) in pairs.items():
         _log_series(rec, times, f"signals/navigation/{name}/estimated", estimated, names, "estimated")
-        _log_series(rec, times, f"signals/navigation/{name}/true", truth, names, "true", color=_LIMIT_COLOR)
-
-
-def blueprint() -> rrb.Blueprint:
-    """The 3D view, the description and the events beside tabs of time series: states (both models
-    in each panel), inputs (one panel per input, with its limits), rotor, differences, controller."""
-
-    def panel(group: str) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(origin=f"signals/{group}", name=group)
-
-    inputs = [
-        rrb.TimeSeriesView(
-            origin="signals/inputs",
-            name=name,
-            overrides={
-                f"signals/inputs/{kind}": rr.SeriesLines.from_fields(
-                    visible_series=[j == i for j in range(len(INPUT_NAMES))]
-                ).visualizer()
-                for kind in ("commanded", "applied", "lower", "upper")
-            },
-        )
-        for i, name in enumerate(INPUT_NAMES)
-    ]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(origin="world", name="3D"),
-                rrb.Tabs(rrb.TextDocumentView(origin="description"), rrb.TextLogView(origin="events", name="events")),
-                row_shares=[3, 1],
-            ),
-            rrb.Tabs(
-                rrb.Grid(*map(panel, GROUPS), name="states"),
-                rrb.Grid(*inputs, name="inputs"),
-                rrb.Grid(*map(panel, ROTOR_GROUPS), name="rotor"),
-                rrb.Grid(*(panel(f"difference/{group}") for group in GROUPS), name="differences"),
-                rrb.Grid(panel("estimate"), panel("measurement"), panel("guidance"), name="controller"),
-                rrb.Grid(panel("conditions/wind"), *(panel(f"sensors/{name}") for name in SENSOR_PANELS), name="conditions"),
-                rrb.Grid(*(panel(f"navigation/{name}") for name in NAVIGATION_PANELS), name="navigation"),
-            ),
-            column_shares=[2, 3],
-        ),
-        collapse_panels=True,
-    )
+        _log_series(rec, times, f"signals/navigation/{name}/true", truth, names, "true", tinted=True, width=REPLAY_WIDTH)
+        layout.add("navigation", f"signals/navigation/{name}", "navigation: " + name.replace("_", " "), unit,
+                   key=series_key(names, "estimated line, true lighter and thinner"))
 
 
 def _log_series(
-    rec: dict, times: list, entity: str, values, names, label: str | None = None, *, color=None, width: float = 1.5
+    rec: dict, times: list, entity: str, values, names, label: str | None = None, *, color=None, tinted: bool = False,
+    width: float = SERIES_WIDTH,
 ) -> None:
-    """Columns of `values` (N, len(names)) as named series of one entity, styled once (static)."""
-    if not names:
-        return
+    """Columns of `values` (N, len(names)) as named series of one entity, styled once (static): in
+    `color`, else series i in HUES[i] (lightened when `tinted`)."""
     values = np.asarray(values, dtype=float).reshape(-1, len(names))
-    style = rr.SeriesLines(
-        names=[name if label is None else f"{name} ({label})" for name in names],
-        colors=[color or c for c in _SERIES_COLORS[: len(names)]] if len(names) <= len(_SERIES_COLORS) else None,
-        widths=[width] * len(names),
-    )
+    colors = [color or (tint(hue) if tinted else hue) for hue in HUES[: len(names)]] if len(names) <= len(HUES) else None
+    style = rr.SeriesLines(names=[name if label is None else f"{name} ({label})" for name in names], colors=colors,
+                           widths=[width] * len(names))
     rr.log(entity, style, static=True, **rec)
     rr.send_columns(entity, indexes=times, columns=rr.Scalars.columns(scalars=values), **rec)
 
 
+def _pair(flight: str, replays: list[str]) -> str:
+    """How a panel's title tells the flight from its replays."""
+    return f"{flight} line, {', '.join(replays)} dots" if replays else ""
+
+
+def _log_model_series(rec: dict, time: np.ndarray, entity: str, values, names, model: str, *, replayed: bool) -> tuple[str, ...]:
+    """One plant's series at the sample times `time` [s], as a line; a replay's is shown instead as
+    dots of the same hue, lighter, at every DOT_EVERY-th sample (`entity`_dots), so that both show
+    where they agree. Returns the entities to leave out of the panel (the replay's line)."""
+    _log_series(rec, [rr.TimeColumn(TIMELINE, duration=time)], entity, values, names, model, width=FLIGHT_WIDTH)
+    if not replayed:
+        return ()
+    values = np.asarray(values, dtype=float).reshape(-1, len(names))[::DOT_EVERY]
+    sampled = [rr.TimeColumn(TIMELINE, duration=np.asarray(time)[::DOT_EVERY])]
+    colors = [tint(hue) for hue in HUES[: len(names)]] if len(names) <= len(HUES) else None
+    rr.log(f"{entity}_dots", rr.SeriesPoints(names=[f"{name} ({model})" for name in names], colors=colors,
+                                             markers=["circle"] * len(names), marker_sizes=[DOT_SIZE] * len(names)),
+           static=True, **rec)
+    rr.send_columns(f"{entity}_dots", indexes=sampled, columns=rr.Scalars.columns(scalars=values), **rec)
+    return (entity,)
+
+
 def _log_pose(
-    rec: dict, times: list, model: str, state: np.ndarray, applied: np.ndarray, params: Params, *, replayed: bool
+    rec: dict, layout: Layout, time: np.ndarray, model: str, state: np.ndarray, applied: np.ndarray, params: Params, *, replayed: bool,
+    pair: str,
 ) -> None:
     """One plant's helicopter in MuJoCo's world: pose, path, airframe, tilted rotor disc, force
     arrows, and the rotor signals of `ROTOR_GROUPS` (the rotor evaluated on each sample's state
     and applied inputs). A replay is drawn as a ghost."""
     root, color = f"world/{model}", _REPLAY_COLOR if replayed else _FLIGHT_COLOR
+    times = [rr.TimeColumn(TIMELINE, duration=time)]
     thrust_scale, tail_scale = arrow_scales(params)
     position = np.array([flip_yz(*row) for row in state[:, POSITION]])
     wxyz = np.array([quaternion_ned_to_mujoco(*euler_to_quaternion(*row)) for row in state[:, EULER]])
     pose = rr.Transform3D.columns(translation=position, quaternion=wxyz[:, [1, 2, 3, 0]])
     rr.send_columns(root, indexes=times, columns=pose, **rec)
-    rr.log(f"world/path/{model}", rr.LineStrips3D([position], colors=[color], radii=[0.02]), static=True, **rec)
+    _log_path(rec, model, position, color, replayed=replayed)
 
     rotor = [
         evaluate_rotor(params, u=s[U], v=s[V], w=s[W], p=s[P], q=s[Q], r=s[R], beta_CR1s=s[BETA_CR1S], beta_CR1c=s[BETA_CR1C],
@@ -367,9 +450,9 @@ def _log_pose(
         "flapping": [[o.main_rotor.beta_1s, o.main_rotor.beta_1c] for o in rotor],
         "tail_rotor": [[o.T_TR] for o in rotor],
     }
-    for group, names in ROTOR_GROUPS.items():
-        _log_series(rec, times, f"signals/{group}/{model}", signals[group], names, model,
-                    width=_REPLAY_WIDTH if replayed else _FLIGHT_WIDTH)
+    for group, (title, names, unit) in ROTOR_GROUPS.items():
+        hidden = _log_model_series(rec, time, f"signals/{group}/{model}", signals[group], names, model, replayed=replayed)
+        layout.add("rotor", f"signals/{group}", title, unit, key=series_key(names, pair), hidden=hidden)
 
     # Forces in FLU: the main rotor's is the wrench's force less the tail rotor's, which acts along y_b.
     main_force = np.array([flip_yz(o.force[0], o.force[1] - o.T_TR, o.force[2]) for o in rotor])
@@ -383,17 +466,35 @@ def _log_pose(
         ("tail_rotor", rr.Arrows3D.columns(origins=tail_hub, vectors=tail_force * tail_scale)),
     ]:
         rr.send_columns(f"{root}/{entity}", indexes=times, columns=columns, **rec)
-    _log_airframe(rec, root, color, params, tail_hub[0])
+    _log_airframe(rec, root, color, params, tail_hub[0], f"{model} (replay)" if replayed else model, replayed=replayed)
 
 
-def _log_airframe(rec: dict, root: str, color, params: Params, tail_hub) -> None:
-    """Static geometry in the body frame FLU: fuselage, tail boom, rotor disc (in its own frame), arrow styles."""
+def _log_path(rec: dict, model: str, position: np.ndarray, color, *, replayed: bool) -> None:
+    """The flown path, thin: the flight's in _PATH_PIECES pieces shaded from light (start) to its
+    colour (end), so that the time can be read off it; a replay's in its ghost colour."""
+    if replayed:
+        pieces, colors = [position], [color]
+    else:
+        bounds = np.unique(np.linspace(0, len(position) - 1, _PATH_PIECES + 1).round().astype(int))
+        pieces = [position[a: b + 1] for a, b in itertools.pairwise(bounds)] or [position]
+        shade = np.linspace(0.75, 0.0, len(pieces))[:, None]
+        colors = np.round(np.array(color[:3]) + (255 - np.array(color[:3])) * shade).astype(np.uint8)
+    rr.log(f"world/path/{model}", rr.LineStrips3D(pieces, colors=colors, radii=[0.008]), static=True, **rec)
+
+
+def _log_airframe(rec: dict, root: str, color, params: Params, tail_hub, label: str, *, replayed: bool) -> None:
+    """Static geometry in the body frame FLU: fuselage (labelled with the plant; a replay's a
+    wireframe a little larger, so that it shows around the flight's solid one where they coincide),
+    tail boom, rotor disc (in its own frame), arrow styles."""
     circle = np.linspace(0.0, 2.0 * math.pi, 65)
     disc = np.c_[params.R * np.cos(circle), params.R * np.sin(circle), np.zeros_like(circle)]
+    scale = _GHOST_SCALE if replayed else 1.0
+    body = rr.Boxes3D(half_sizes=[np.array([0.7, 0.2, 0.3]) * scale], centers=[[0.1, 0.0, -0.15]], colors=[color],
+                      fill_mode="majorwireframe" if replayed else "solid", labels=[label], show_labels=True)
     for entity, archetype in [
-        ("body", rr.Boxes3D(half_sizes=[[0.7, 0.2, 0.3]], centers=[[0.1, 0.0, -0.15]], colors=[color], fill_mode="solid")),
-        ("boom", rr.LineStrips3D([[[0.0, 0.0, 0.0], tail_hub]], colors=[color], radii=[0.04])),
-        ("main_rotor", rr.LineStrips3D([disc], colors=[color], radii=[0.015])),
+        ("body", body),
+        ("boom", rr.LineStrips3D([[[0.0, 0.0, 0.0], tail_hub]], colors=[color], radii=[0.04 * scale])),
+        ("main_rotor", rr.LineStrips3D([disc * scale], colors=[color], radii=[0.015])),
         ("thrust", rr.Arrows3D.from_fields(colors=[color], radii=[0.02])),
         ("tail_rotor", rr.Arrows3D.from_fields(colors=[color], radii=[0.02])),
     ]:
@@ -414,24 +515,40 @@ def _stop_note(model: str, time: np.ndarray, rows: int) -> str:
 
 
 def _markdown(flight: Trajectory, replays: list[str], stopped: dict[str, int], description: str, params: Params) -> str:
-    """The run's description: what was flown, the frames and the signal conventions."""
+    """The run's description: the command's summary first, as a list (`_summary_list`), then what
+    was flown, the frames and the signal conventions."""
     scenario = "custom start" if flight.scenario is None else f"Table 11.5 case {flight.scenario}"
     shown = (
-        f"replayed open loop with the same applied inputs on: {', '.join(replays)} (ghost)" if replays else "no replay"
+        f"replayed open loop with the same applied inputs on: {', '.join(replays)} (3D: blue wireframe; plots: lighter dots, "
+        f"one per {DOT_EVERY} samples; the differences at every sample)"
+        if replays else "no replay"
     )
     thrust_scale, tail_scale = arrow_scales(params)
     return "\n".join(
         [
             "# mjheli flight",
             "",
-            f"- plant: **{flight.plant}**, controller design: **{flight.design}**, {scenario}",
+            *_summary_list(description),
+            *(f"- {_stop_note(model, flight.time, rows)} (see `events`)" for model, rows in stopped.items()),
+            "",
+            "## what is drawn",
+            "",
+            f"- plant: **{flight.plant}** (3D: orange, solid; plots: lines), "
+            + f"controller design: **{flight.design}**, {scenario}",
             f"- helicopter: {params.label}",
             f"- {len(flight.time)} samples, {flight.time[0]:g} to {flight.time[-1]:g} s; {shown}",
             f"- 3D: MuJoCo's z-up world (x, -y, -z of NED), body FLU; arrows {thrust_scale:.3g} m/N (thrust), "
             + f"{tail_scale:.3g} m/N (tail rotor)",
             "- signals: SI units, NED position, body FRD velocity and rates, Euler angles in rad; "
-            + f"`difference/<group>/<replay>` = {flight.plant} - replay",
-            *(f"- {_stop_note(model, flight.time, rows)} (see `events`)" for model, rows in stopped.items()),
-            *(["", description] if description else []),
+            + f"differences = {flight.plant} - replay",
+            f"- inputs: commanded shown clipped to the limits +- {COMMANDED_MARGIN:g} x their range; "
+            + "the raw value is `signals/inputs/<input>/commanded`",
         ]
     )
+
+
+def _summary_list(description: str) -> list[str]:
+    """The command's summary as markdown: its first line bold, each further line ("  key: value")
+    an item of a list, as printed."""
+    first, *rest = [line.strip() for line in description.splitlines() if line.strip()] or [""]
+    return [f"**{first}**", "", *(f"- {line}" for line in rest)] if first else []
