@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import re
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from mjheli.physics.state import (
     VELOCITY,
 )
 from mjheli.recording.flight_recording import log_flight, new_stream, save_recording
-from mjheli.recording.layout import DOT_EVERY, input_units
+from mjheli.recording.layout import DOT_EVERY, input_units, stacked
 
 from rrd import read_columns, read_views, series
 
@@ -260,8 +261,9 @@ def test_the_replay_is_shown_as_dots_of_a_lighter_shade_of_the_flights_hue(fligh
     np.testing.assert_array_equal(times, np.round(trajectory.time[::DOT_EVERY] * 1e9).astype(np.int64))
     velocity = columns[("/signals/velocity/mujoco", "SeriesLines:colors")][1][0]
     assert columns[("/signals/difference/velocity/reference", "SeriesLines:colors")][1][0] == velocity  # same hue per state
-    assert columns[("/world/mujoco/body", "Boxes3D:labels")][1] == [["mujoco"]]
-    assert columns[("/world/reference/body", "Boxes3D:labels")][1] == [["reference (replay)"]]
+    assert columns[("/world/mujoco/label", "Points3D:labels")][1] == [["mujoco"]]
+    assert columns[("/world/reference/label", "Points3D:labels")][1] == [["reference (replay)"]]
+    assert columns[("/world/mujoco/label", "Points3D:positions")][1] != columns[("/world/reference/label", "Points3D:positions")][1]
 
 
 def test_the_commanded_input_is_shown_clipped_and_kept_raw(flight, recording):
@@ -306,6 +308,25 @@ def test_a_hold_in_wind_draws_its_p95_error_circle_and_labels_the_wind(flight, t
     assert columns[("/world/wind", "Arrows3D:labels")][1] == [["wind"]]
     assert columns[("/world/path/target", "Points3D:labels")][1] == [["target"]]
     assert columns[("/world/path/waypoints", "Points3D:labels")][1] == [["hold point"]]
+    _, plotted = series(columns, "signals/guidance/hold/distance")
+    np.testing.assert_allclose(plotted[:, 0], distance, rtol=1e-12, atol=1e-12)
+    _, line = series(columns, "signals/guidance/hold/p95")
+    np.testing.assert_allclose(line[:, 0], [p95, p95], rtol=1e-12)
+    [[circle]] = columns[("/hold/p95", "LineStrips2D:strips")][1]
+    np.testing.assert_allclose(np.linalg.norm(np.array(circle), axis=1), p95, rtol=1e-6)
+    [[above]] = columns[("/hold/path", "LineStrips2D:strips")][1]
+    north_east = trajectory.state[:, :2] - trajectory.state[0, :2]
+    np.testing.assert_allclose(np.array(above), np.c_[north_east[:, 1], -north_east[:, 0]], rtol=1e-6, atol=1e-6)  # float32
+    assert "hold" in origins
+
+
+@pytest.mark.parametrize("count", range(1, 16))
+def test_a_tab_of_any_size_leaves_no_cell_empty(count):
+    """The panels of a tab go into columns whose lengths differ by at most one, in order, all used."""
+    columns = stacked(count)
+    sizes = [stop - start for start, stop in columns]
+    assert columns[0][0] == 0 and columns[-1][1] == count and all(a[1] == b[0] for a, b in itertools.pairwise(columns))
+    assert min(sizes) >= 1 and max(sizes) - min(sizes) <= 1 and sizes == sorted(sizes, reverse=True)
 
 
 def test_the_description_lists_the_commands_summary_first(tmp_path, flight):

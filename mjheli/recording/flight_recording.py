@@ -10,7 +10,7 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     events                                   where a replay stopped following the flight (TextLog)
     world                                    RIGHT_HAND_Z_UP (static)
     world/<plant>                            pose of that plant's helicopter
-    world/<plant>/body, /boom                airframe (static, FLU)
+    world/<plant>/body, /boom, /label        airframe and the plant's name (static, FLU)
     world/<plant>/main_rotor                 disc of radius R at the hub, tilted with the TPP
     world/<plant>/thrust                     main-rotor force from the hub (hover thrust draws 1 m)
     world/<plant>/tail_rotor                 tail-rotor force at x_b = -l_t (pedal limit draws 2 R)
@@ -34,6 +34,8 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     signals/navigation/<quantity>/{estimated,true}  the navigation filter (sensors that are not ideal)
     world/path/waypoints, world/path/target  the path to fly and the reference point on it (waypoints)
     world/path/hold_error                    a hold's circle of the 95th percentile horizontal error
+    signals/guidance/hold/{distance,p95}     a hold's horizontal distance from the point, and its 95th percentile
+    hold/{path,p95,largest,point}            a hold seen from above (2D, m from the point, north up)
     signals/guidance/asked_velocity          what the position loop asked of the hover controller
 
 The blueprint (`mjheli.recording.layout`) has a panel for exactly what was logged, one unit each.
@@ -335,7 +337,7 @@ def _log_mission(rec: dict, layout: Layout, times: list, flight: Trajectory) -> 
             if truth is not None:
                 _log_series(rec, times, f"signals/sensors/{name}/true", truth, names, "true", tinted=True, width=REPLAY_WIDTH)
             layout.add("conditions", f"signals/sensors/{name}", name.replace("_", " "), unit,
-                       key=series_key(names, "measured line" + ("" if truth is None else ", true lighter and thinner")))
+                       key=series_key(names, "" if truth is None else "measured, true lighter"))
         _log_navigation(rec, layout, times, mission, state, true_ned)
     if mission.waypoints is None:
         return []
@@ -353,12 +355,36 @@ def _log_mission(rec: dict, layout: Layout, times: list, flight: Trajectory) -> 
     rr.send_columns("world/path/target", indexes=times, columns=rr.Points3D.columns(positions=targets), **rec)
     if hold:
         radius = hold_error_p95(state, mission.waypoints[0])
+        distance = path_error(state[:, POSITION], mission.waypoints[:1])
+        _log_series(rec, times, "signals/guidance/hold/distance", distance, ("distance",))
+        ends = [rr.TimeColumn(TIMELINE, duration=[flight.time[0], flight.time[-1]])]
+        _log_series(rec, ends, "signals/guidance/hold/p95", [radius, radius], ("95th percentile",), color=LIMIT_COLOR)
+        layout.add("controller", "signals/guidance/hold", "hold: horizontal distance of the true position from the point", "m",
+                   key=f"distance red, its 95th percentile ({radius:.2f} m) grey")
+        _log_hold_from_above(rec, state, mission.waypoints[0], radius, float(distance.max()))
+        layout.hold = True
         circle = np.linspace(0.0, 2.0 * math.pi, 65)
         ring = points[0] + np.c_[radius * np.cos(circle), radius * np.sin(circle), np.zeros_like(circle)]
         rr.log("world/path/hold_error", rr.LineStrips3D([ring], colors=[HUES[0]], radii=[0.01], labels=[f"p95 = {radius:.2f} m"],
                                                         show_labels=True), static=True, **rec)
         return [points, ring]
     return [points]
+
+
+def _log_hold_from_above(rec: dict, state: np.ndarray, point: np.ndarray, p95: float, largest: float) -> None:
+    """A hold seen from above, in metres from the point (2D view: x east, y south, so north is up):
+    the true path, and circles at its 95th percentile and largest distance, labelled, for the scale."""
+    offset = state[:, POSITION][:, :2] - np.asarray(point)[:2]
+    rr.log("hold/path", rr.LineStrips2D([np.c_[offset[:, 1], -offset[:, 0]]], colors=[_FLIGHT_COLOR], radii=[0.003]), static=True,
+           **rec)
+    turn = np.linspace(0.0, 2.0 * math.pi, 97)
+    for name, radius, color, at in (("p95", p95, HUES[0], -0.25 * math.pi), ("largest", largest, LIMIT_COLOR, 0.25 * math.pi)):
+        label = f"{'95th percentile' if name == 'p95' else 'largest'} {radius:.2f} m"
+        rr.log(f"hold/{name}", rr.LineStrips2D([np.c_[radius * np.cos(turn), radius * np.sin(turn)]], colors=[color], radii=[0.004]),
+               rr.Points2D([[radius * math.cos(at), radius * math.sin(at)]], colors=[color], radii=[0.008], labels=[label],
+                           show_labels=True), static=True, **rec)  # the label on the circle, not at its centre
+    rr.log("hold/point", rr.Points2D([[0.0, 0.0]], colors=[LIMIT_COLOR], radii=[0.01], labels=["hold point"], show_labels=True),
+           static=True, **rec)
 
 
 def hold_error_p95(state: np.ndarray, point: np.ndarray) -> float:
@@ -384,7 +410,7 @@ def _log_navigation(rec: dict, layout: Layout, times: list, mission, state: np.n
         _log_series(rec, times, f"signals/navigation/{name}/estimated", estimated, names, "estimated")
         _log_series(rec, times, f"signals/navigation/{name}/true", truth, names, "true", tinted=True, width=REPLAY_WIDTH)
         layout.add("navigation", f"signals/navigation/{name}", "navigation: " + name.replace("_", " "), unit,
-                   key=series_key(names, "estimated line, true lighter and thinner"))
+                   key=series_key(names, "estimated, true lighter"))
 
 
 def _log_series(
@@ -490,9 +516,12 @@ def _log_airframe(rec: dict, root: str, color, params: Params, tail_hub, label: 
     disc = np.c_[params.R * np.cos(circle), params.R * np.sin(circle), np.zeros_like(circle)]
     scale = _GHOST_SCALE if replayed else 1.0
     body = rr.Boxes3D(half_sizes=[np.array([0.7, 0.2, 0.3]) * scale], centers=[[0.1, 0.0, -0.15]], colors=[color],
-                      fill_mode="majorwireframe" if replayed else "solid", labels=[label], show_labels=True)
+                      fill_mode="majorwireframe" if replayed else "solid")
+    # the label above the nose for the flight, above the tail for a replay, so that the two never cover each other
+    name = rr.Points3D([[tail_hub[0] if replayed else 0.8, 0.0, 0.6]], colors=[color], radii=[0.01], labels=[label], show_labels=True)
     for entity, archetype in [
         ("body", body),
+        ("label", name),
         ("boom", rr.LineStrips3D([[[0.0, 0.0, 0.0], tail_hub]], colors=[color], radii=[0.04 * scale])),
         ("main_rotor", rr.LineStrips3D([disc * scale], colors=[color], radii=[0.015])),
         ("thrust", rr.Arrows3D.from_fields(colors=[color], radii=[0.02])),

@@ -13,6 +13,7 @@ they covered the data): each panel's title names its unit and which colour is wh
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import rerun as rr
@@ -90,6 +91,7 @@ class Layout:
 
     def __init__(self) -> None:
         self.tabs: dict[str, dict[str, list[Panel]]] = {}
+        self.hold = False  # a hold was flown: its path seen from above gets a view (entity "hold")
 
     def add(self, tab: str, origin: str, name: str, unit: str, *, key: str = "", below: str | None = None,
             hidden: tuple[str, ...] = ()) -> None:
@@ -120,6 +122,16 @@ def eye(points: np.ndarray) -> rrb.EyeControls3D:
                              eye_up=[0.0, 0.0, 1.0])
 
 
+def stacked(count: int) -> list[tuple[int, int]]:
+    """How `count` panels (or stacks of a quantity and its difference) fill a tab: one column up to
+    3, two up to 8, then three; (start, stop) of each column, the first ones longer by one where
+    they do not divide evenly, so that no cell of the tab is left empty (as a grid's last row was)."""
+    columns = 1 if count <= 3 else 2 if count <= 8 else 3
+    sizes = [count // columns + (i < count % columns) for i in range(columns)]
+    ends = np.cumsum([0, *sizes])
+    return [(int(start), int(stop)) for start, stop in itertools.pairwise(ends)]
+
+
 def blueprint(layout: Layout, camera: rrb.EyeControls3D, events: bool, duration: float) -> rrb.Blueprint:
     """The description above the 3D view (and the events, if any) beside the tabs of `layout`; every
     time axis shows 0 to `duration` [s] and a margin, and they zoom together."""
@@ -133,12 +145,24 @@ def blueprint(layout: Layout, camera: rrb.EyeControls3D, events: bool, duration:
     def column(panels: list[Panel]):
         return view(panels[0]) if len(panels) == 1 else rrb.Vertical(*map(view, panels), row_shares=[3] + [2] * (len(panels) - 1))
 
-    tabs = [rrb.Grid(*(column(panels) for panels in layout.tabs[tab].values()), name=tab) for tab in TABS if tab in layout.tabs]
+    def arranged(tab: str):
+        cells = [column(panels) for panels in layout.tabs[tab].values()]
+        stacks = stacked(len(cells))
+        if len(stacks) == 1:
+            return rrb.Vertical(*cells, name=tab)
+        return rrb.Horizontal(*(rrb.Vertical(*cells[start:stop]) for start, stop in stacks), name=tab)
+
+    tabs = [arranged(tab) for tab in TABS if tab in layout.tabs]
     left = [rrb.TextDocumentView(origin="description", name="description"),
             rrb.Spatial3DView(origin="world", name="3D", eye_controls=camera)]
+    shares = [2, 3]
+    if layout.hold:
+        left.append(rrb.Spatial2DView(origin="hold", name="hold, from above: true path, north up [m]"))
+        shares.append(3)
     if events:
         left.append(rrb.TextLogView(origin="events", name="events"))
+        shares.append(1)
     return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*left, row_shares=[2, 3, 1][: len(left)]), rrb.Tabs(*tabs), column_shares=[2, 3]),
+        rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), rrb.Tabs(*tabs), column_shares=[2, 3]),
         collapse_panels=True,
     )
