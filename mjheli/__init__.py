@@ -8,6 +8,7 @@ The package is layered, each subpackage importing only from those before it and 
 from importlib.metadata import version as _version
 
 from mjheli.control.controller import HoverController
+from mjheli.control.interface import OBSERVATION_NAMES, Controller
 from mjheli.control.trim import TrimResult, trim
 from mjheli.errors import MjheliError, ParameterError
 from mjheli.flights.flight import fly, initial_state, time_to_hover
@@ -19,6 +20,7 @@ from mjheli.plants.registry import PLANTS, Plant, make_plant
 
 __version__ = _version("mjheli")
 __all__ = [
-    "PLANTS", "R50", "SCENARIOS", "HoverController", "MjheliError", "MujocoPlant", "ParameterError", "Params", "Plant",
+    "OBSERVATION_NAMES", "PLANTS", "R50", "SCENARIOS", "Controller", "HoverController", "MjheliError", "MujocoPlant",
+    "ParameterError", "Params", "Plant",
     "ReferenceModel", "TrimResult", "__version__", "fly", "initial_state", "load_params", "make_plant", "time_to_hover", "trim",
 ]

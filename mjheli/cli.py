@@ -33,8 +33,10 @@ from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import SEVERITY_W20
 from mjheli.control.controller import HoverController
+from mjheli.control.controllers import make_controller
 from mjheli.control.design import DESIGNS
 from mjheli.control.guidance import LIMIT_UNITS, MAP_SIZE, Guidance, GuidanceLimits, Waypoints, checked_heading, path_error, path_progress
+from mjheli.control.interface import checked_controller
 from mjheli.control.trim import trim
 from mjheli.errors import ConditionsWarning, InputError, MjheliError, ParameterError, RecordingError, TrimError, ViewerError
 from mjheli.flights.flight import (
@@ -60,6 +62,9 @@ from mjheli.recording import viewer
 from mjheli.recording.files import check_directory, check_target
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
+CONTROLLER_METAVAR = "NAME|MODULE:NAME|FILE.py:NAME"
+CONTROLLER_HELP = ("a controller in place of a design (mjheli.control.interface): a registered one, or a class or factory "
+                   "taking the Params from a module or a file, e.g. my_controllers.py:Mine")
 DEFAULT_RECORDING = "mjheli-fly.rrd"
 DEFAULT_CAMPAIGN = "mjheli-campaign.parquet"
 DASK_TIMEOUT_S = 10.0  # how long --scheduler waits for the scheduler to answer
@@ -307,7 +312,9 @@ def _parser() -> argparse.ArgumentParser:
     start.add_argument("--offset", type=_offset, action=_NamedValues, metavar="NAME=VALUE",
                        help="custom initial offset from hover, repeatable, e.g. --offset phi=pi/4 --offset u=3; at most "
                        + ", ".join(f"{limit:g} {unit} for {'/'.join(names)}" for names, (limit, unit) in OFFSET_KINDS.items()))
-    fly.add_argument("--design", choices=tuple(DESIGNS), default="derived", help="controller design (default derived)")
+    flown = fly.add_mutually_exclusive_group()
+    flown.add_argument("--design", choices=tuple(DESIGNS), default=None, help="controller design (default derived)")
+    flown.add_argument("--controller", default=None, metavar=CONTROLLER_METAVAR, help=CONTROLLER_HELP)
     fly.add_argument("--duration", type=duration_argument, default=None,
                      help=f"seconds to fly, at most {MAX_DURATION:g} (default {DEFAULT_DURATION:g}; with --square or --waypoints "
                      f"the time the path's reference takes, stopping at each corner, plus {SETTLING_TIME:g} s to settle)")
@@ -381,10 +388,12 @@ def _parser() -> argparse.ArgumentParser:
     scenarios.add_argument("--plant", choices=(*PLANTS, "both"), default="both",
                            help="plant to fly on: the MuJoCo plant, the Newton-Euler reference model or both "
                            "(default both)")
-    scenarios.add_argument("--design", choices=(*DESIGNS, "all"), default="derived",
+    scenarios.add_argument("--design", choices=(*DESIGNS, "all"), default=None,
                            help="controller design: the report's matrices (paper), flown with Simulink's integrators "
                            "(paper-simulink) or with integral action on the heading only (paper-heading), ours (derived), "
-                           "ours with bounded errors (governed) or all (default derived)")
+                           "ours with bounded errors (governed) or all (default derived, or none with --controller)")
+    scenarios.add_argument("--controller", default=None, metavar=CONTROLLER_METAVAR,
+                           help=CONTROLLER_HELP + "; flown beside --design where both are given")
     scenarios.add_argument("--duration", type=duration_argument, default=30.0,
                            help=f"seconds per case, at most {MAX_DURATION:g} (default 30)")
     scenarios.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
@@ -466,6 +475,8 @@ def _fly(args: argparse.Namespace) -> int:
                              f"{duration:g} s: turn earlier, or fly longer (--duration)")
     except MjheliError as error:
         args.parser.error(str(error))
+    own = None if args.controller is None else _controller(args)
+    design = args.design or "derived"
     target = None
     if not args.headless:
         try:
@@ -486,13 +497,13 @@ def _fly(args: argparse.Namespace) -> int:
     try:
         plant = make_plant(FLIGHT_PLANT, params)
         if conditions is None and args.sensors is None and waypoints is None:
-            trajectory = fly(plant, HoverController(args.design, params), start, duration=duration, scenario=case)
+            trajectory = fly(plant, own or HoverController(design, params), start, duration=duration, scenario=case)
         else:
             sensors = args.sensors or SensorSpec()
             with warnings.catch_warnings():  # turbulence that contradicts the wind: one line before the flight
                 warnings.simplefilter("always", ConditionsWarning)
                 warnings.showwarning = _one_line(warnings.showwarning, ConditionsWarning, "fly")
-                trajectory = fly_mission(plant, controller_for(args.design, params, sensors), start, duration,
+                trajectory = fly_mission(plant, own or controller_for(design, params, sensors), start, duration,
                                          conditions=conditions or Conditions(height=args.height), sensors=sensors,
                                          sensor_seed=args.sensor_seed, waypoints=waypoints, scenario=case)
     except MjheliError as error:
@@ -502,7 +513,8 @@ def _fly(args: argparse.Namespace) -> int:
         return 1
     replays, replay_notes = replays_on_other_plants(trajectory, params)
 
-    lines = [f"mjheli fly: {label}, {args.design} design, {trajectory.time[-1]:g} s on the MuJoCo plant",
+    flown_by = f"{design} design" if own is None else f"controller {trajectory.design}"
+    lines = [f"mjheli fly: {label}, {flown_by}, {trajectory.time[-1]:g} s on the MuJoCo plant",
              f"  helicopter: {params.label}"]
     if waypoints is not None and len(waypoints.points) > 1:  # a path: how much of it was flown, not when it hovered
         length = float(waypoints.leg_lengths.sum())
@@ -543,6 +555,15 @@ def _fly(args: argparse.Namespace) -> int:
     except ViewerError as error:
         print(f"mjheli fly: {error}; the flight is saved in {path}", file=sys.stderr)
     return 0
+
+
+def _controller(args: argparse.Namespace):
+    """The --controller of a command, made for its --params: an error is the command's one line, exit 2."""
+    try:
+        controller = make_controller(args.controller, args.params)
+        return checked_controller(controller, make_plant(FLIGHT_PLANT, args.params).timestep)
+    except InputError as error:
+        args.parser.error(f"argument --controller: {error}")
 
 
 def _waypoints(args: argparse.Namespace) -> Waypoints | None:
@@ -646,10 +667,12 @@ def _older(target: Path) -> str:
 
 def _scenarios(args: argparse.Namespace) -> int:
     plants = tuple(PLANTS) if args.plant == "both" else (args.plant,)
-    designs = tuple(DESIGNS) if args.design == "all" else (args.design,)
+    controllers = () if args.controller is None else (_controller(args),)
+    design = args.design or ("derived" if args.controller is None else None)
+    designs = tuple(DESIGNS) if design == "all" else () if design is None else (design,)
     results = run_scenarios(
         cases=args.cases or tuple(SCENARIOS), plants=plants, designs=designs,
-        duration=args.duration, progress=ProgressBar(), params=args.params,
+        duration=args.duration, progress=ProgressBar(), params=args.params, controllers=controllers,
     )
     _print(json.dumps([dataclasses.asdict(r) for r in results], indent=2) if args.json else format_table(results))
     return 0

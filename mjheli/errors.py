@@ -77,6 +77,16 @@ class ReplayDivergedError(MjheliError):
         self.time = time
 
 
+class ControllerError(MjheliError):
+    """A controller raised, or answered with something other than four finite inputs: the flight
+    ends there. `time` is the sample's [s]; `controller` the controller's name."""
+
+    def __init__(self, message: str, *, time: float, controller: str):
+        super().__init__(message)
+        self.time = time
+        self.controller = controller
+
+
 class RecordingError(MjheliError, OSError):
     """A recording that cannot be written where asked; the message names the path and the reason."""
 

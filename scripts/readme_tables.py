@@ -34,10 +34,11 @@ from mjheli.campaigns.campaign import Campaign, run_campaign
 from mjheli.campaigns.figures import write_figures
 from mjheli.campaigns.report import summarise, summary_rows
 from mjheli.cli import duration_argument
+from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import BASE_DESIGNS
 from mjheli.flights.scenario_table import ScenarioResult, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
-from mjheli.physics.params import MODEL_DIR, load_params
+from mjheli.physics.params import MODEL_DIR, R50, load_params
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 START, END = "<!-- table-11-5 start -->", "<!-- table-11-5 end -->"
@@ -58,14 +59,16 @@ def _time(result: ScenarioResult) -> str:
 
 
 def table_11_5(results: list[ScenarioResult]) -> str:
-    """The markdown table: case, initial offset, time to hover per design, the report's time."""
+    """The markdown table: case, initial offset, time to hover per design or controller (in the
+    order flown), the report's time."""
     by_case: dict[int, dict[str, ScenarioResult]] = {}
     for result in results:
         by_case.setdefault(result.case, {})[result.design] = result
-    lines = ["| case | initial offset | " + " | ".join(BASE_DESIGNS) + " | report |", "|---" * (len(BASE_DESIGNS) + 3) + "|"]
+    flown = list(dict.fromkeys(result.design for result in results))
+    lines = ["| case | initial offset | " + " | ".join(flown) + " | report |", "|---" * (len(flown) + 3) + "|"]
     for case, designs in by_case.items():
         first = next(iter(designs.values()))
-        cells = [str(case), first.initial_offset, *(_time(designs[d]) for d in BASE_DESIGNS), f"{first.report_time_s:g} s"]
+        cells = [str(case), first.initial_offset, *(_time(designs[d]) for d in flown), f"{first.report_time_s:g} s"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -188,7 +191,8 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
     if campaign:
         replace_block(readme.read_text(), "", CAMPAIGN_START, CAMPAIGN_END)
-    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=BASE_DESIGNS, duration=duration))
+    table = table_11_5(run_scenarios(cases=cases, plants=("mujoco",), designs=BASE_DESIGNS, duration=duration,
+                                     controllers=[make_controller(name, R50) for name in CONTROLLERS]))
     _rewrite(readme, table)
     if bench:
         module = _script("bench")

@@ -61,7 +61,7 @@ def files(tmp_path_factory):
 
 def _controller_after(measurement):
     controller = HoverController()
-    controller.update(measurement)
+    controller.command(measurement)
 
 
 HOVER_MEASUREMENT = [0.0] * len(MEASUREMENT_NAMES)
@@ -165,9 +165,9 @@ def test_a_refused_measurement_leaves_the_controller_as_it_was():
     used, fresh = HoverController(), HoverController()
     measurement = initial_state(dict(u=1.0, phi=0.2))[[3, 4, 5, 9, 10, 11, 8]]
     with pytest.raises(InputError):
-        used.update([1e308, *measurement[1:]])
+        used.command([1e308, *measurement[1:]])
     assert not used.started
-    np.testing.assert_array_equal(used.update(measurement), fresh.update(measurement))
+    np.testing.assert_array_equal(used.command(measurement), fresh.command(measurement))
 
 
 def test_trims_that_succeeded_still_do():

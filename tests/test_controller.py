@@ -118,7 +118,7 @@ def test_integrators_hold_while_saturated():
     saturated_samples = 0
     for _ in range(50):
         before = derived.integrators
-        command = derived.update(model.state[MEASURED])
+        command = derived.command(model.state[MEASURED])
         applied = derived.saturate(command)
         if np.any(applied != command):
             saturated_samples += 1

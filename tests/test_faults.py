@@ -160,7 +160,7 @@ def test_inputs_that_are_not_four_numbers_are_refused(kind):
 def test_controller_refuses_wrong_measurements(measurement):
     controller = HoverController("derived")
     with pytest.raises(InputError, match="measurement"):
-        controller.update(measurement)
+        controller.command(measurement)
 
 
 # --- divergence: one sentence first, MuJoCo's own warnings inside the error -----------------

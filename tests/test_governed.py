@@ -38,7 +38,7 @@ def hover_measurement(**offsets: float) -> np.ndarray:
 
 def first_command(design: str, measurement: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     controller = HoverController(design)
-    return controller.update(measurement), controller.integrators
+    return controller.command(measurement), controller.integrators
 
 
 def test_paper_and_derived_are_unbounded():
@@ -77,7 +77,7 @@ def test_within_the_bounds_governed_commands_what_derived_commands():
         small[2] *= 0.2  # climb within its 0.25 m/s
         small[6] *= 0.1  # heading within its 0.1 rad
         measurement = hover_measurement(**dict(zip(MEASUREMENT_NAMES, small)))
-        assert np.array_equal(governed.update(measurement), derived.update(measurement))
+        assert np.array_equal(governed.command(measurement), derived.command(measurement))
         assert np.array_equal(governed.integrators, derived.integrators)
         deviation = governed.estimate - governed.spec.estimate_offset
         assert np.all((limits[:, 0] < deviation) & (deviation < limits[:, 1]))

@@ -136,7 +136,7 @@ def test_a_zero_reference_leaves_every_float_as_without_it():
     rng = np.random.default_rng(5)
     for _ in range(20):
         measurement = ours.spec.operating_outputs + rng.normal(0.0, 0.3, 7)
-        np.testing.assert_array_equal(ours.update(measurement, np.zeros(len(REFERENCE_NAMES))), theirs.update(measurement))
+        np.testing.assert_array_equal(ours.command(measurement, np.zeros(len(REFERENCE_NAMES))), theirs.command(measurement))
     np.testing.assert_array_equal(ours.estimate, theirs.estimate)
     np.testing.assert_array_equal(ours.integrators, theirs.integrators)
 
@@ -144,9 +144,9 @@ def test_a_zero_reference_leaves_every_float_as_without_it():
 def test_a_bad_reference_is_refused_in_one_line():
     controller = HoverController("derived")
     with pytest.raises(InputError, match=r"^reference must have 8 entries"):
-        controller.update(controller.spec.operating_outputs, np.zeros(4))
+        controller.command(controller.spec.operating_outputs, np.zeros(4))
     with pytest.raises(InputError, match=r"^reference out of range: a_x = 1e\+09"):
-        controller.update(controller.spec.operating_outputs, [1e9, 0, 0, 0, 0, 0, 0, 0])
+        controller.command(controller.spec.operating_outputs, [1e9, 0, 0, 0, 0, 0, 0, 0])
 
 
 def test_a_steady_acceleration_is_flown_at_the_tilt_atan_a_over_g():

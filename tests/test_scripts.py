@@ -108,14 +108,15 @@ def test_figures_draw_each_inputs_saturation_limits(tmp_path, monkeypatch):
 
 def test_readme_tables_rewrites_only_the_marked_block(tmp_path, capsys):
     """readme_tables.main on a copy of README.md, case 10 over 1 s: the block between the markers
-    becomes the program's table (both designs, the report's time), the rest of the file is as it was."""
+    becomes the program's table (the base designs and the registered controllers, the report's time),
+    the rest of the file is as it was."""
     tables = _load("readme_tables")
     original = (SCRIPTS.parent / "README.md").read_text()
     copy = tmp_path / "README.md"
     copy.write_text(original)
     tables.main(["--readme", str(copy), "--cases", "10", "--duration", "1"])
     table = capsys.readouterr().out.strip()
-    assert table.splitlines()[0] == "| case | initial offset | derived | paper | governed | report |"
+    assert table.splitlines()[0] == "| case | initial offset | derived | paper | governed | pid | report |"  # designs, then controllers
     assert len(table.splitlines()) == 3 and table.splitlines()[2].startswith("| 10 | u = v = w = 0.2 m/s, ")
     assert table.splitlines()[2].endswith(" | 10 s |")
     rewritten = copy.read_text()

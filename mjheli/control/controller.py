@@ -1,7 +1,8 @@
 """The hover controller at run time: a `ControllerDesign` plus the estimate and the integrators.
 
-Every SAMPLE_TIME call `update(measurement)` with the measured outputs (MEASUREMENT_NAMES:
-u, v, w, p, q, r, psi; absolute values) and hold `saturate()` of the returned command until the
+Every SAMPLE_TIME call `command(measurement)` with the measured outputs (MEASUREMENT_NAMES:
+u, v, w, p, q, r, psi; absolute values), or `update(t, observation)` as any controller
+(`mjheli.control.interface.Controller`), and hold `saturate()` of the returned command until the
 next call. The design (gains, models, choices) is `mjheli.control.design`; this object holds nothing
 but the state that changes while flying. One sample is the compiled kernel `update_into`, which
 the compiled closed loops (`mjheli.flights.closed_loop`) call too.
@@ -14,6 +15,7 @@ import math
 import numpy as np
 
 from mjheli.control.design import REFERENCE_NAMES, SAMPLE_TIME, ControllerDesign, make_design
+from mjheli.control.interface import OBSERVED_MEASUREMENT
 from mjheli.errors import InputError
 from mjheli.physics.compiled import kernel
 from mjheli.physics.params import R50, Params
@@ -198,11 +200,23 @@ class HoverController:
         limits = self.spec.input_limits
         return np.clip(checked_vector(inputs, INPUT_NAMES, "inputs"), limits[:, 0], limits[:, 1])
 
-    def update(self, measurement, reference=None) -> np.ndarray:
+    sample_time = SAMPLE_TIME  # s: the report's 20 ms (`mjheli.control.interface.Controller`)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def update(self, t: float, observation) -> np.ndarray:
+        """`mjheli.control.interface.Controller`'s update: `command` from the seven measured outputs
+        of the observation (OBSERVATION_NAMES); `t` is not needed."""
+        return self.command(np.asarray(observation, dtype=float)[OBSERVED_MEASUREMENT])
+
+    def command(self, measurement, reference=None) -> np.ndarray:
         """One sample (`update_into`): the command u(k), absolute and before saturation, from the
-        measurement at k and the reference manoeuvre (REFERENCE_NAMES: body accelerations [m/s^2],
-        heading rate [rad/s] and their rates; None: none); then integrators and predictor advance
-        to k + 1. An entry beyond MAX_MEASUREMENT is refused, leaving the controller as it was."""
+        measurement at k (MEASUREMENT_NAMES) and the reference manoeuvre (REFERENCE_NAMES: body
+        accelerations [m/s^2], heading rate [rad/s] and their rates; None: none); then integrators
+        and predictor advance to k + 1. An entry beyond MAX_MEASUREMENT is refused, leaving the
+        controller as it was."""
         y = _bounded(measurement, MEASUREMENT_NAMES, "measurement", "m/s, rad/s, rad")
         asked = NO_REFERENCE if reference is None else _bounded(reference, REFERENCE_NAMES, "reference", "m/s^2, rad/s, m/s^3, rad/s^2")
         commanded, applied = np.empty(4), np.empty(4)

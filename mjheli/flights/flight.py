@@ -14,6 +14,7 @@ import numpy as np
 from mjheli.conditions.flight_conditions import ServoBank
 from mjheli.control.controller import SAMPLE_TIME, HoverController
 from mjheli.control.guidance import MAP_SIZE
+from mjheli.control.interface import OBSERVATION_NAMES, checked_controller, command_of, controller_name
 from mjheli.control.trim import trim
 from mjheli.errors import InputError, MjheliError, ReplayDivergedError
 from mjheli.flights.closed_loop import HOVER_ANGLE, HOVER_SPEED, MEASURED, fly_reference
@@ -25,8 +26,22 @@ from mjheli.plants.reference import MAX_EULER_TURN_PER_STEP, ReferenceModel
 from mjheli.plants.registry import PLANTS, Plant, make_plant
 
 __all__ = [
-    "MAX_DURATION", "OFFSET_KINDS", "OFFSET_LIMITS", "SCENARIOS", "checked_duration", "checked_offset", "fly", "in_hover",
-    "initial_state", "largest_velocity_difference", "make_plant", "replay", "saturation_share", "state_difference", "time_to_hover",
+    "MAX_DURATION",
+    "OFFSET_KINDS",
+    "OFFSET_LIMITS",
+    "SCENARIOS",
+    "checked_duration",
+    "checked_offset",
+    "fly",
+    "fly_controller",
+    "in_hover",
+    "initial_state",
+    "largest_velocity_difference",
+    "make_plant",
+    "replay",
+    "saturation_share",
+    "state_difference",
+    "time_to_hover",
 ]
 
 
@@ -88,15 +103,18 @@ def steps_per_sample(plant: Plant) -> int:
     return round(steps)
 
 
-def fly(plant: Plant, controller: HoverController, initial_state, duration: float = 30.0, scenario: int | None = None) -> Trajectory:
+def fly(plant: Plant, controller, initial_state, duration: float = 30.0, scenario: int | None = None) -> Trajectory:
     """Closed-loop flight from `initial_state` for `duration` s; rows at t = 0, 20 ms, ..., duration.
 
     Each sample: measure (u, v, w, p, q, r, psi) from the true state, command, saturate, then
     hold the applied input over the next 20 ms of plant steps. The last row's command is not
     flown. Plant errors (`mjheli.errors.MjheliError` subclasses) propagate. On the reference
     model the whole loop runs compiled (`mjheli.flights.closed_loop.fly_reference`, the same kernels);
-    the controller object is then left as reset.
+    the controller object is then left as reset. Any other `mjheli.control.interface.Controller`
+    flies through `fly_controller`.
     """
+    if not isinstance(controller, HoverController):
+        return fly_controller(plant, controller, initial_state, duration, scenario)
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     n_steps = steps_per_sample(plant)
     plant.reset(initial_state)
@@ -106,7 +124,7 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
     states, commanded, applied, estimates = [], [], [], []
     for row in range(n_rows):
         state = plant.state
-        command = controller.update(state[MEASURED])
+        command = controller.command(state[MEASURED])
         held = controller.saturate(command)
         states.append(state), commanded.append(command), applied.append(held), estimates.append(controller.estimate)
         if row < n_rows - 1:
@@ -116,6 +134,38 @@ def fly(plant: Plant, controller: HoverController, initial_state, duration: floa
         time=np.arange(n_rows) * SAMPLE_TIME, state=states, commanded=np.array(commanded),
         applied=np.array(applied), estimate=np.array(estimates), estimate_names=controller.estimate_names,
         measurement=states[:, MEASURED], plant=plant.name, design=controller.design, scenario=scenario,
+    )
+
+
+def fly_controller(plant: Plant, controller, initial_state, duration: float = 30.0, scenario: int | None = None) -> Trajectory:
+    """`fly` with any `mjheli.control.interface.Controller`, one Python loop: every sample time it gets
+    the true state's observation (OBSERVATION_NAMES); its answer, checked (`command_of`: a raise, a
+    wrong shape or a non-finite value ends the flight with a ControllerError naming it and the time),
+    is clipped to the plant's limits and held. Rows at the controller's sample times; it has no
+    estimate to record."""
+    controller = checked_controller(controller, plant.timestep)
+    sample_time = float(controller.sample_time)
+    duration = checked_duration(duration)
+    n_rows = round(duration / sample_time) + 1
+    if abs((n_rows - 1) * sample_time - duration) > 1e-9:
+        raise InputError(f"duration {duration:g} s is not a whole number of the controller's {sample_time:g} s samples")
+    n_steps = round(sample_time / plant.timestep)
+    limits = plant.params.input_limits
+    plant.reset(initial_state)
+    controller.reset()
+    states, commanded, applied = [], [], []
+    for row in range(n_rows):
+        state = plant.state
+        command = command_of(controller, row * sample_time, state[: len(OBSERVATION_NAMES)].copy())
+        held = np.clip(command, limits[:, 0], limits[:, 1])
+        states.append(state), commanded.append(command), applied.append(held)
+        if row < n_rows - 1:
+            plant.step(held, n=n_steps)
+    states = np.array(states)
+    return Trajectory(
+        time=np.arange(n_rows) * sample_time, state=states, commanded=np.array(commanded), applied=np.array(applied),
+        estimate=np.zeros((n_rows, 0)), estimate_names=(), measurement=states[:, MEASURED], plant=plant.name,
+        design=controller_name(controller), scenario=scenario,
     )
 
 

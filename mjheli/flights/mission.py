@@ -32,8 +32,10 @@ from mjheli.conditions.sensors import Sensors, SensorSpec
 from mjheli.control.controller import SAMPLE_TIME, HoverController
 from mjheli.control.design import ControllerDesign, make_design, with_noise
 from mjheli.control.guidance import Guidance, Waypoints
+from mjheli.control.interface import OBSERVATION_NAMES, checked_controller, command_of, controller_name
 from mjheli.control.navigation import NavigationFilter
-from mjheli.errors import ConditionsWarning, GroundError
+from mjheli.control.trim import trim
+from mjheli.errors import ConditionsWarning, GroundError, InputError
 from mjheli.flights.closed_loop import MEASURED
 from mjheli.flights.flight import checked_duration, steps_per_sample
 from mjheli.flights.trajectory import Mission, Trajectory
@@ -111,17 +113,34 @@ def descent_speed(state: np.ndarray) -> float:
     return float(rotate(body_to_earth(*map(float, state[EULER])), *map(float, state[VELOCITY]))[2])
 
 
+def _check_own(controller, waypoints: Waypoints | None) -> None:
+    """A controller of one's own in a mission: the sensors and the filter run at SAMPLE_TIME, so it
+    does too; and it holds its own position (the waypoints feed the built-in designs' position loop)."""
+    name = controller_name(controller)
+    if abs(controller.sample_time - SAMPLE_TIME) > 1e-12:
+        raise InputError(f"controller {name} has sample_time {controller.sample_time:g} s: in real conditions the sensors and the "
+                         f"navigation filter run at {SAMPLE_TIME:g} s, and so must the controller")
+    if waypoints is not None:
+        raise InputError(f"controller {name} is given the observation, not the path: waypoints, squares and holds fly the "
+                         "built-in designs' position loop")
+
+
 def fly_mission(
-    plant: Plant, controller: HoverController, initial_state, duration: float = 30.0, *,
+    plant: Plant, controller, initial_state, duration: float = 30.0, *,
     conditions: Conditions = STILL, sensors: SensorSpec = IDEAL, sensor_seed: int = 0,
     waypoints: Waypoints | None = None, scenario: int | None = None,
 ) -> Trajectory:
     """Closed-loop flight in `conditions` with `sensors`, optionally guided through `waypoints`;
     rows at t = 0, 20 ms, ..., duration, with a `Mission` record of the wind, the sensors, the
-    servos and the path. Plant errors propagate as in `fly`."""
+    servos and the path. Plant errors propagate as in `fly`. Any other `mjheli.control.interface.
+    Controller` is given the observation (OBSERVATION_NAMES) from the truth with ideal sensors and
+    from the navigation filter otherwise, and its command is clipped to the limits (no waypoints)."""
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     n_steps = steps_per_sample(plant)
     params = plant.params
+    builtin = isinstance(controller, HoverController)
+    if not builtin:
+        _check_own(checked_controller(controller, plant.timestep), waypoints)
     plant.reset(initial_state)
     controller.reset()
     inconsistent = turbulence_warning(conditions)
@@ -130,14 +149,15 @@ def fly_mission(
     gusts = GustStream(conditions, SAMPLE_TIME, span=2.0 * params.R)
     reader = Sensors(sensors, seed=sensor_seed, dt=SAMPLE_TIME)
     navigation = NavigationFilter(sensors, params.g, SAMPLE_TIME)
-    limits = controller.spec.input_limits
-    servos = None if conditions.servos is None else ServoBank(conditions.servos, limits, controller.spec.model.operating_inputs)
+    limits = controller.spec.input_limits if builtin else params.input_limits
+    resting = controller.spec.model.operating_inputs if builtin else trim(params).inputs
+    servos = None if conditions.servos is None else ServoBank(conditions.servos, limits, resting)
     start = plant.state
     guidance = None if waypoints is None else Guidance(waypoints, start[POSITION], start[EULER][2])
     rows = {name: [] for name in ("state", "commanded", "applied", "estimate", "measurement", "air", "gps_position",
                                    "gps_velocity", "gyro", "accel", "heading", "asked", "target", "servo", "navigation",
                                    "navigation_covariance", "sensor_errors")}
-    flown = np.array(controller.spec.model.operating_inputs, dtype=float)
+    flown = np.array(resting, dtype=float)
     previous = start  # the state at the last sample, for the IMU's reading over the interval since
     for row in range(n_rows):
         state = plant.state
@@ -162,11 +182,13 @@ def fly_mission(
                               mean_force)
         if sensors.ideal:
             measurement, attitude, position = state[MEASURED], (phi, theta, psi), reading.gps_position
+            observation = state[: len(OBSERVATION_NAMES)].copy()
             navigated = covariance = None  # no filter runs
         else:
             navigation.update(reading)
             attitude, position = navigation.euler, navigation.position
             measurement = np.r_[navigation.velocity_body(), navigation.rates, attitude[2]]
+            observation = np.r_[position, navigation.velocity_body(), attitude, navigation.rates]
             navigated, covariance = navigation.nominal, navigation.covariance
         fed = measurement.copy()
         asked, target, feedforward = np.zeros(3), np.full(3, np.nan), None
@@ -177,9 +199,13 @@ def fly_mission(
             fed[6] = _wrapped(fed[6] - reference.heading)
             feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
                                 _to_body(*attitude, reference.jerk), reference.heading_acceleration]
-        command = controller.update(fed, feedforward)
-        held = controller.saturate(command)
-        for name, value in (("state", state), ("commanded", command), ("applied", held), ("estimate", controller.estimate),
+        if builtin:
+            command = controller.command(fed, feedforward)
+            held, estimate = controller.saturate(command), controller.estimate
+        else:
+            command = command_of(controller, row * SAMPLE_TIME, observation)
+            held, estimate = np.clip(command, limits[:, 0], limits[:, 1]), np.zeros(0)
+        for name, value in (("state", state), ("commanded", command), ("applied", held), ("estimate", estimate),
                             ("measurement", measurement), ("air", air), ("gps_position", reading.gps_position),
                             ("gps_velocity", reading.gps_velocity), ("gyro", reading.gyro), ("accel", reading.accel),
                             ("heading", reading.heading), ("asked", asked), ("target", target), ("servo", flown),
@@ -207,6 +233,7 @@ def fly_mission(
     )
     return Trajectory(
         time=np.arange(n_rows) * SAMPLE_TIME, state=arrays["state"].reshape(n_rows, N_STATES), commanded=arrays["commanded"],
-        applied=arrays["applied"], estimate=arrays["estimate"], estimate_names=controller.estimate_names,
-        measurement=arrays["measurement"], plant=plant.name, design=controller.design, scenario=scenario, mission=mission,
+        applied=arrays["applied"], estimate=arrays["estimate"].reshape(n_rows, -1),
+        estimate_names=controller.estimate_names if builtin else (), measurement=arrays["measurement"], plant=plant.name,
+        design=controller_name(controller), scenario=scenario, mission=mission,
     )

@@ -6,6 +6,7 @@ import dataclasses
 from collections.abc import Callable, Iterable
 
 from mjheli.control.controller import HoverController
+from mjheli.control.interface import controller_name
 from mjheli.errors import EulerSingularityError, MjheliError
 from mjheli.flights.flight import fly, initial_state, largest_velocity_difference, saturation_share, time_to_hover
 from mjheli.flights.scenarios import SCENARIOS
@@ -36,15 +37,19 @@ def run_scenarios(
     duration: float = 30.0,
     progress: Callable[[int, int, str], None] | None = None,
     params: Params = R50,
+    controllers: Iterable = (),
 ) -> list[ScenarioResult]:
     """Fly every case x plant x design of Table 11.5; one result per flight, in that order.
 
     Where two or more plants flew the same case and design, `max_velocity_difference_m_s` is the
-    largest |body velocity| difference between them. A flight that fails (a divergence, or the
-    reference model at theta = pi/2) gets `error` and the others go on.
+    largest |body velocity| difference between them. A flight that fails (a divergence, the
+    reference model at theta = pi/2, a controller that fails) gets `error` and the others go on.
+    `controllers` are flown beside the designs, each a `mjheli.control.interface.Controller` named
+    in the results by its name.
     """
-    cases, plants, designs = list(cases), list(plants), list(designs)
-    controllers = {design: HoverController(design, params) for design in designs}
+    cases, plants = list(cases), list(plants)
+    controllers = {design: HoverController(design, params) for design in designs} | {controller_name(c): c for c in controllers}
+    designs = list(controllers)
     plant_objects = {name: make_plant(name, params) for name in plants}
     total = len(cases) * len(plants) * len(designs)
     results: list[ScenarioResult] = []

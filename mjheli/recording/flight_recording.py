@@ -292,6 +292,8 @@ def _log_inputs(rec: dict, layout: Layout, times: list, flight: Trajectory, para
 def _log_by_quantity(rec: dict, layout: Layout, times: list, kind: str, values, names: tuple[str, ...]) -> None:
     """Columns of `values` named by state names, one entity and panel of the controller tab per
     quantity of `QUANTITIES`: signals/<kind>/<quantity>."""
+    if not names:  # a controller of one's own has no estimate to show
+        return
     values = np.asarray(values, dtype=float).reshape(-1, len(names))
     indices = {name: i for i, name in enumerate(STATE_NAMES)}
     unknown = [name for name in names if name not in indices]
