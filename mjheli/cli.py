@@ -440,6 +440,9 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--design", type=_designs, default=None, metavar="LIST",
                           help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; "
                           "default governed, the design that recovers from the default envelope)")
+    campaign.add_argument("--controller", action="append", default=None, metavar=CONTROLLER_METAVAR,
+                          help=CONTROLLER_HELP + "; repeatable, flown after the designs on the same starts, one by one in "
+                          "Python (on Dask: importable by the workers, MODULE:NAME on their path)")
     campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
     campaign.add_argument("--height", type=_number, default=None, metavar="M",
                           help="height above flat ground at the start: a flight that comes down to it is 'ground' (default: no "
@@ -754,7 +757,8 @@ def _campaign(args: argparse.Namespace) -> int:
     from mjheli.flights.closed_loop import fly_batch_kernel
 
     try:
-        chosen = {} if args.design is None else {"designs": args.design}
+        designs = args.design or (() if args.controller else None)  # --controller alone: no design besides
+        chosen = {} if designs is None else {"designs": (*designs, *(args.controller or ()))}
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
                             params=args.params, turbulence=args.turbulence, sensors=args.sensors, servos=args.servos,

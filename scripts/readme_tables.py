@@ -112,12 +112,13 @@ def campaign_table(table) -> str:
 def run_campaign_block(flights: int, out: Path, figures: Path = FIGURES) -> str:
     """Fly the default campaign with every design into `out`, write its figures to `figures`, return
     the block."""
-    campaign = Campaign(flights=flights, designs=BASE_DESIGNS)
+    campaign = Campaign(flights=flights, designs=(*BASE_DESIGNS, *CONTROLLERS))
     started = time.perf_counter()
     table = run_campaign(campaign, out, progress=False)
     wall = time.perf_counter() - started
     write_figures(table, figures)
-    return (campaign_table(table) + f"\n\n{flights} flights of {campaign.duration:g} s per design, {len(BASE_DESIGNS)} designs, "
+    return (campaign_table(table) + f"\n\n{flights} flights of {campaign.duration:g} s per design, {len(campaign.designs)} designs "
+            f"and controllers ({', '.join(campaign.designs)}), "
             f"{campaign.sampler} seed {campaign.seed}: {wall:.0f} s of wall time on this machine ({os.cpu_count()} cores).")
 
 

@@ -188,7 +188,7 @@ def test_an_unwritable_target_is_refused_before_flying(tmp_path, monkeypatch):
     [
         ({"flights": 0}, "flights must be a whole number >= 1"),
         ({"sampler": "halton"}, "sampler must be one of"),
-        ({"designs": ("derived", "derived")}, "each design once"),
+        ({"designs": ("derived", "derived")}, "each design or controller once"),
         ({"designs": ("lqg",)}, "unknown design"),
         ({"duration": 0.01}, "sample"),
         ({"cross_check": 1.5}, "share of the flights"),

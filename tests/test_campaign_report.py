@@ -34,7 +34,7 @@ def test_summary_counts_shares_and_times():
     mujoco = [None, "hover", None, None, None, None, "hover", "never", None, None]
     (summary,) = summarise(_table(outcomes, times, mujoco=mujoco))
     assert summary.flights == 10 and summary.recovery == 0.7
-    assert summary.counts == {"hover": 7, "never": 1, "diverged": 1, "ground": 0, "rotor": 0, "singular": 1}
+    assert summary.counts == {"hover": 7, "never": 1, "diverged": 1, "ground": 0, "rotor": 0, "singular": 1, "controller": 0}
     assert summary.judged_on_mujoco == 0
     assert summary.median_time_s == 4.0
     assert summary.p95_time_s == pytest.approx(np.percentile([1, 2, 3, 4, 5, 6, 10], 95))
@@ -70,11 +70,11 @@ def test_flights_judged_on_mujoco_count_as_their_outcome_there_and_out_of_the_cr
     judged_by = ["mujoco", "mujoco", "mujoco", "reference", "reference", "reference"]
     mujoco = ["hover", None, "never", "hover", "never", "hover"]
     (summary,) = summarise(_table(outcomes, [1.0, None, None, 2.0, None, None], mujoco=mujoco, judged_by=judged_by))
-    assert summary.counts == {"hover": 2, "never": 1, "diverged": 0, "ground": 2, "rotor": 0, "singular": 1}
+    assert summary.counts == {"hover": 2, "never": 1, "diverged": 0, "ground": 2, "rotor": 0, "singular": 1, "controller": 0}
     assert summary.judged_on_mujoco == 3 and (summary.cross_checked, summary.cross_check_agree) == (3, 1)
     header, row = summary_rows([summary])
-    assert header[6:] == ["diverged", "ground", "rotor", "singular", "never", "judged on MuJoCo", "MuJoCo agrees"]
-    assert row[6:] == ["0", "2", "0", "1", "1", "3", "1 of 3"]
+    assert header[6:] == ["controller", "diverged", "ground", "rotor", "singular", "never", "judged on MuJoCo", "MuJoCo agrees"]
+    assert row[6:] == ["0", "0", "2", "0", "1", "1", "3", "1 of 3"]
 
 
 def test_worst_flights_are_failures_by_severity_then_the_slowest():

@@ -185,3 +185,53 @@ def test_a_controller_that_cannot_be_made_is_refused_in_one_line_with_exit_2(tmp
         cli.main(["fly", "--headless", "--controller", *spec.format(dir=tmp_path).split()])
     err = capsys.readouterr().err
     assert raised.value.code == 2 and message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_a_campaign_flies_a_controller_of_ones_own_beside_the_design_it_wraps(tmp_path):
+    """Same starts, same times to hover; the metadata names the controller."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from mjheli.campaigns.campaign import Campaign, run_campaign
+
+    path = tmp_path / "mine.py"
+    path.write_text(MINE)
+    spec = f"{path}:Mine"
+    table = run_campaign(Campaign(flights=12, duration=6.0, designs=("derived", spec), cross_check=0.0), tmp_path / "c.parquet",
+                         progress=False)
+    rows = table.to_pydict()
+    by_design = {name: [t for t, d in zip(rows["time_to_hover"], rows["design"]) if d == name] for name in ("derived", spec)}
+    assert len(by_design[spec]) == 12 and by_design[spec] == by_design["derived"]
+    metadata = pq.read_metadata(tmp_path / "c.parquet").metadata
+    assert spec in json.dumps({k.decode(): v.decode() for k, v in metadata.items()})
+
+
+FAULTY = '''
+class Broken:
+    sample_time = 0.02
+    name = "broken"
+
+    def __init__(self, params):
+        pass
+
+    def reset(self):
+        pass
+
+    def update(self, t, observation):
+        if t >= 0.5:
+            raise RuntimeError("sensor lost")
+        return [0.0, 0.0, 0.1026, 0.0]
+'''
+
+
+def test_a_campaign_records_a_failing_controller_as_its_own_outcome_and_flies_on(tmp_path):
+    from mjheli.campaigns.campaign import Campaign, run_campaign
+
+    (tmp_path / "broken.py").write_text(FAULTY)
+    spec = f"{tmp_path / 'broken.py'}:Broken"
+    table = run_campaign(Campaign(flights=4, duration=2.0, designs=("derived", spec), cross_check=0.0), tmp_path / "c.parquet",
+                         progress=False).to_pydict()
+    mine = [(o, r, t) for o, r, t, d in zip(table["outcome"], table["reason"], table["failed_at"], table["design"]) if d == spec]
+    assert len(mine) == 4 and all(o == "controller" and "at t = 0.50 s" in r and t == pytest.approx(0.5) for o, r, t in mine)
+    assert all(o != "controller" for o, d in zip(table["outcome"], table["design"]) if d == "derived")

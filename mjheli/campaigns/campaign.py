@@ -47,10 +47,12 @@ from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, 
 from mjheli.conditions.sensors import SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import KNOT, nearest_severity, w20_of
 from mjheli.control.controller import SAMPLE_TIME
+from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import DESIGNS, ControllerDesign, make_design
 from mjheli.control.trim import trim
 from mjheli.errors import (
     ConditionsWarning,
+    ControllerError,
     EulerSingularityError,
     GroundError,
     InputError,
@@ -61,7 +63,7 @@ from mjheli.errors import (
     RotorConvergenceError,
 )
 from mjheli.flights.batch import REASONS, BatchResult, fly_batch
-from mjheli.flights.flight import checked_duration, saturation_share, state_difference, time_to_hover
+from mjheli.flights.flight import checked_duration, fly, saturation_share, state_difference, time_to_hover
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.params import R50, Params
 from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, STATE_NAMES, VELOCITY
@@ -117,11 +119,13 @@ class Campaign:
         if self.sampler not in SAMPLERS:
             raise InputError(f"sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
         if not self.designs or len(set(self.designs)) != len(self.designs):
-            raise InputError(f"designs must name each design once, got {self.designs!r}")
-        unknown = [d for d in self.designs if d not in DESIGNS]
-        if unknown:
-            raise InputError(f"unknown design(s) {unknown}: the designs are {', '.join(DESIGNS)}")
+            raise InputError(f"designs must name each design or controller once, got {self.designs!r}")
+        for name in self.designs:
+            if name not in DESIGNS and (not isinstance(name, str) or (name not in CONTROLLERS and ":" not in name)):
+                raise InputError(f"unknown design {name!r}: the designs are {', '.join(DESIGNS)}; a controller is "
+                                 f"{', '.join(CONTROLLERS)}, MODULE:NAME or FILE.py:NAME")
         object.__setattr__(self, "designs", tuple(self.designs))
+        self.made_designs()  # a controller that cannot be made is refused here, before anything flies
         object.__setattr__(self, "duration", checked_duration(self.duration))
         if not (isinstance(self.cross_check, (int, float)) and 0.0 <= self.cross_check <= 1.0):
             raise InputError(f"cross_check is a share of the flights between 0 and 1, got {self.cross_check!r}")
@@ -214,10 +218,12 @@ class Campaign:
         params = tuple(flight_params(self.params, factors, i) for i in range(self.flights))
         return values, self.envelope.starts(values, trim(self.params).state), params
 
-    def made_designs(self) -> tuple[ControllerDesign, ...]:
+    def made_designs(self) -> tuple:
         """The designs, each made once for the nominal parameters: the controller does not know
-        the spread aircraft it flies."""
-        return tuple(make_design(name, self.params) for name in self.designs)
+        the spread aircraft it flies. An entry not in DESIGNS is a controller
+        (`mjheli.control.controllers.make_controller`: a registered name, MODULE:NAME or FILE.py:NAME)."""
+        return tuple(make_design(name, self.params) if name in DESIGNS else make_controller(name, self.params)
+                     for name in self.designs)
 
     def cross_checked(self) -> np.ndarray:
         """The flights re-flown on the MuJoCo plant: a seeded choice of round(cross_check * flights)."""
@@ -234,7 +240,8 @@ class ChunkTask:
     samples: np.ndarray  # (n, d) the envelope's sampled values
     starts: np.ndarray  # (n, N_STATES)
     params: tuple[Params, ...]  # one per flight
-    designs: tuple[ControllerDesign, ...]
+    designs: tuple  # ControllerDesign, or a Controller of one's own (`Campaign.made_designs`)
+    names: tuple[str, ...]  # the campaign's name of each: the rows' design column
     duration: float
     height: float | None  # m above the ground at the start, None for no ground
     cross_check: np.ndarray  # (n,) bool, flown again on the MuJoCo plant
@@ -255,6 +262,7 @@ def sample_columns(envelope: Envelope) -> tuple[str, ...]:
 def _tasks(campaign: Campaign, skip: set[int]) -> Iterator[ChunkTask]:
     values, starts, params = campaign.flights_to_fly()
     designs = campaign.made_designs()
+    names = campaign.designs
     checked = np.zeros(campaign.flights, dtype=bool)
     checked[campaign.cross_checked()] = True
     columns, versions = sample_columns(campaign.envelope), software()
@@ -264,7 +272,7 @@ def _tasks(campaign: Campaign, skip: set[int]) -> Iterator[ChunkTask]:
         if index in skip:
             continue
         rows = slice(index * campaign.chunk_size, min((index + 1) * campaign.chunk_size, campaign.flights))
-        yield ChunkTask(index, np.arange(campaign.flights)[rows], values[rows], starts[rows], params[rows], designs,
+        yield ChunkTask(index, np.arange(campaign.flights)[rows], values[rows], starts[rows], params[rows], designs, names,
                         campaign.duration, campaign.ground_height, checked[rows], columns, versions,
                         None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows])
 
@@ -274,7 +282,7 @@ def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarr
     ground) or how far from hover a flight ended."""
     if outcome == "ground":
         return f"{REASONS[outcome]} at t = {failed_at:.2f} s, descending at {impact_speed:.2f} m/s"
-    if outcome in ("diverged", "rotor", "singular"):
+    if outcome in ("diverged", "rotor", "singular", "controller"):
         return f"{REASONS[outcome]} at t = {failed_at:.2f} s"
     if outcome == "never":
         off_hover = np.abs(state_difference(final, np.zeros(N_STATES)))  # Euler angles the short way round
@@ -285,7 +293,8 @@ def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarr
 
 # The outcome of a flight in real conditions that raised one of these; any other error of one
 # flight (a state that stopped being finite, ...) is "diverged".
-_OUTCOME_OF = ((GroundError, "ground"), (EulerSingularityError, "singular"), (RotorConvergenceError, "rotor"))
+_OUTCOME_OF = ((GroundError, "ground"), (EulerSingularityError, "singular"), (RotorConvergenceError, "rotor"),
+               (ControllerError, "controller"))
 
 
 def _fly_mission_quietly(*args, **kwargs):
@@ -296,20 +305,36 @@ def _fly_mission_quietly(*args, **kwargs):
         return fly_mission(*args, **kwargs)
 
 
-def _fly_missions(task: ChunkTask, design: ControllerDesign, indices: np.ndarray, plant_name: str,
+def _one_flight(task: ChunkTask, design, i: int):
+    """How the chunk's flight i is flown with `design`, as (plant, duration=) -> Trajectory: a
+    built-in design in real conditions through `fly_mission` (its predictor made for the sensors);
+    a controller of one's own the same way in real conditions, over the ground in still air with a
+    height, else through `fly`."""
+    if isinstance(design, ControllerDesign):
+        controller = controller_for(design, task.params[i], task.sensors)
+    elif task.conditions is None:
+        if task.height is None:
+            return functools.partial(fly, controller=design, initial_state=task.starts[i])
+        return functools.partial(_fly_mission_quietly, controller=design, initial_state=task.starts[i],
+                                 conditions=Conditions(height=task.height))
+    else:
+        controller = design
+    return functools.partial(_fly_mission_quietly, controller=controller, initial_state=task.starts[i],
+                             conditions=task.conditions[i], sensors=task.sensors, sensor_seed=int(task.seeds[i, 1]))
+
+
+def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
                   record: Sequence[int] = ()) -> BatchResult:
-    """The chunk's flights `indices` in their real conditions, one by one through `fly_mission`,
-    summarised as `fly_batch` summarises a compiled batch; one flight's error is its outcome, and
-    the others fly on. `record` (positions in `indices`) keeps those flights' trajectories, a
-    failed one flown again up to its last recorded sample."""
+    """The chunk's flights `indices` one by one (`_one_flight`: in their real conditions, or with a
+    controller of one's own), summarised as `fly_batch` summarises a compiled batch; one flight's
+    error is its outcome, and the others fly on. `record` (positions in `indices`) keeps those
+    flights' trajectories, a failed one flown again up to its last recorded sample."""
     n = len(indices)
     outcome, hover, failed_at, impact_speed = [], np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     largest, saturation, final = np.zeros((n, N_STATES)), np.full((n, len(INPUT_NAMES)), np.nan), np.zeros((n, N_STATES))
     trajectories = {}
     for j, i in enumerate(indices):
-        flown = functools.partial(_fly_mission_quietly, controller=controller_for(design, task.params[i], task.sensors),
-                                  initial_state=task.starts[i], conditions=task.conditions[i], sensors=task.sensors,
-                                  sensor_seed=int(task.seeds[i, 1]))
+        flown = _one_flight(task, design, i)
         plant = make_plant(plant_name, task.params[i])
         try:
             flight = flown(plant, duration=task.duration)
@@ -335,11 +360,12 @@ def _fly_missions(task: ChunkTask, design: ControllerDesign, indices: np.ndarray
     return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories)
 
 
-def _flown(task: ChunkTask, design: ControllerDesign, indices: np.ndarray, plant_name: str,
+def _flown(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
            record: Sequence[int] = ()) -> BatchResult:
-    """The chunk's flights `indices` on `plant_name` as the campaign flies them: a compiled batch in
-    still air, one by one in real conditions."""
-    if task.conditions is None:
+    """The chunk's flights `indices` on `plant_name` as the campaign flies them: a built-in design's
+    as a compiled batch in still air, one by one in real conditions; a controller of one's own's
+    one by one."""
+    if task.conditions is None and isinstance(design, ControllerDesign):
         return fly_batch(task.starts[indices], task.duration, design, [task.params[i] for i in indices], plant=plant_name,
                          record=record, height=task.height)
     return _fly_missions(task, design, indices, plant_name, record)
@@ -368,7 +394,7 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
     parts = []
     checked = np.flatnonzero(task.cross_check)
     everyone = np.arange(len(task.flights))
-    for design in task.designs:
+    for name, design in zip(task.names, task.designs):
         reference = _flown(task, design, everyone, "reference")
         singular = np.flatnonzero(np.array(reference.outcome) == "singular")
         result = _replaced(reference, singular, _flown(task, design, singular, "mujoco")) if len(singular) else reference
@@ -384,7 +410,7 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
             again = _flown(task, design, checked, "mujoco")
             for j, i in enumerate(checked):
                 mujoco_outcome[i], mujoco_time[i] = again.outcome[j], again.time_to_hover[j]
-        columns = {"flight": pa.array(task.flights, pa.int64()), "design": pa.array([design.name] * len(task.flights))}
+        columns = {"flight": pa.array(task.flights, pa.int64()), "design": pa.array([name] * len(task.flights))}
         columns |= {name: task.samples[:, k] for k, name in enumerate(task.columns)}
         columns |= {
             "outcome": pa.array(result.outcome),
@@ -420,7 +446,7 @@ def fly_again(campaign: Campaign, wanted: Sequence[tuple[int, str, str]]) -> lis
     for flight, design, plant in wanted:
         task = tasks[flight // campaign.chunk_size]
         index = flight - int(task.flights[0])
-        made = next(d for d in task.designs if d.name == design)
+        made = task.designs[task.names.index(design)]
         flown.append((task.params[index], _flown(task, made, np.array([index]), plant, record=[0])))
     return flown
 

@@ -20,7 +20,7 @@ from scipy.stats import binomtest
 from mjheli.flights.batch import REASONS
 from mjheli.flights.scenario_table import text_table
 
-SEVERITY = ("diverged", "ground", "rotor", "singular", "never")  # worst first; then the slowest recoveries
+SEVERITY = ("controller", "diverged", "ground", "rotor", "singular", "never")  # worst first; then the slowest recoveries
 CONFIDENCE = 0.95
 
 

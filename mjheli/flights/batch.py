@@ -46,6 +46,7 @@ REASONS = {
     "ground": "came down to the ground",
     "rotor": "the rotor model met an impossible state",
     "singular": "the reference model met the 3-2-1 Euler singularity",
+    "controller": "the controller failed: it raised, or gave no four finite inputs",  # one of one's own
 }
 
 
