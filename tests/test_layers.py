@@ -15,7 +15,8 @@ import pytest
 import mjheli
 
 PACKAGE = Path(mjheli.__file__).parent
-LAYERS = ("errors", "physics", "plants", "conditions", "control", "flights", "recording", "campaigns", "cli", "__init__", "__main__")
+LAYERS = ("errors", "physics", "plants", "conditions", "control", "flights", "recording", "campaigns", "envs", "cli", "__init__",
+          "__main__")
 TOP_LEVEL_MODULES = {"__init__", "__main__", "cli", "errors"}
 
 
