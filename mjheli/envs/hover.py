@@ -22,7 +22,7 @@ from mjheli.envs import task
 from mjheli.errors import InputError, MjheliError
 from mjheli.flights.flight import in_hover
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import WIND_SIZE, checked_number
+from mjheli.physics.state import WIND_SIZE, Z, checked_number
 from mjheli.plants.registry import make_plant
 
 # Where the environments start by default: 100 m up, so that the ground lies beyond the MAX_OFFSET box
@@ -105,7 +105,7 @@ class HoverEnv(gymnasium.Env):
         state = self.plant.state
         failure = ""
         try:
-            self.plant.set_wind(steady_air(self.conditions, float(state[2])))
+            self.plant.set_wind(steady_air(self.conditions, float(state[Z])))
             self.plant.step(task.to_inputs(action, self.params.input_limits), n=self.steps_per_action)
         except MjheliError as error:  # the plant keeps its last good state
             failure = f"the {self.plant.name} plant failed: {error}"

@@ -34,7 +34,7 @@ from mjheli.campaigns.envelope import Envelope
 from mjheli.errors import InputError
 from mjheli.flights.flight import in_hover, initial_state
 from mjheli.physics.params import Params
-from mjheli.physics.state import EULER, POSITION, RATES, VELOCITY, checked_vector
+from mjheli.physics.state import EULER, PHI, POSITION, RATES, THETA, VELOCITY, Z, checked_vector
 
 OBSERVATION_NAMES = ("dx", "dy", "dz", "u", "v", "w", "sin_phi", "cos_phi", "sin_theta", "cos_theta", "sin_psi", "cos_psi",
                      "p", "q", "r")
@@ -108,8 +108,8 @@ def rewards(states, targets, actions, trim_action, position_weight: float, termi
 def out_of_bounds(states: np.ndarray, targets: np.ndarray, ground: float) -> list[str]:
     """Per state, why it ends the episode ("" where it does not), beyond a plant failure."""
     far = distances(states, targets) > MAX_OFFSET
-    tilted = np.cos(states[:, 6]) * np.cos(states[:, 7]) < 0.0
-    grounded = states[:, 2] >= ground
+    tilted = np.cos(states[:, PHI]) * np.cos(states[:, THETA]) < 0.0
+    grounded = states[:, Z] >= ground
     reasons = []
     for i in range(len(states)):
         if grounded[i]:
@@ -168,7 +168,7 @@ def episode_start(rng: np.random.Generator, options, envelope: Envelope, target_
         target = checked_vector(options["target"], ("north", "east", "down"), "the target")
     else:
         target = (2.0 * rng.random(3) - 1.0) * target_box
-    if start[2] >= ground or target[2] >= ground:
-        raise InputError(f"the start (z = {start[2]:g} m) and the target (z = {target[2]:g} m) must lie above the ground at "
+    if start[Z] >= ground or target[2] >= ground:
+        raise InputError(f"the start (z = {start[Z]:g} m) and the target (z = {target[2]:g} m) must lie above the ground at "
                          f"z = {ground:g} m (NED, down positive)")
     return start, target
