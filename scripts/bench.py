@@ -13,6 +13,11 @@ throttled one) still gives a fair ratio. The targets are those of the compiled-p
     reference model closed-loop flight, per step                <= 0.15 x bare
     batch of --batch flights (reference model), per flight-step <= 0.10 x bare, all cores
     MuJoCo batch of --batch flights, per flight-step            <= 0.7 x bare, all cores
+    vector env of 1024 episodes (mjheli/Hover-v0), per env-step  <= 2 x bare (an env-step is 20 physics steps)
+
+and, for a controller of one's own (`mjheli.control.interface.Controller`) flown on the reference
+model through the Python loop, the loop's own overhead (its wall time less the plant's physics
+steps and the controller's own code, each timed alone) over the plant's physics time: at most 1.
 
 It also times what `mjheli fly` does around the flight: the reference replay of its inputs and
 the rerun logging (target: at most 20 % of the flight), and how long `mjheli fly` takes to start
@@ -32,15 +37,18 @@ import tempfile
 import time
 from pathlib import Path
 
+import gymnasium
 import mujoco
 import numpy as np
 
-from mjheli import MujocoPlant, ReferenceModel, trim
+import mjheli.envs  # noqa: F401  registers mjheli/Hover-v0
+from mjheli import R50, MujocoPlant, ReferenceModel, trim
 from mjheli.campaigns.campaign import Campaign, run_campaign
 from mjheli.cli import DEFAULT_CASE
 from mjheli.control.controller import HoverController
+from mjheli.envs.task import to_actions
 from mjheli.flights.batch import fly_batch
-from mjheli.flights.flight import SCENARIOS, fly, initial_state, make_plant, replay
+from mjheli.flights.flight import SCENARIOS, fly, fly_controller, initial_state, make_plant, replay
 from mjheli.recording.flight_recording import log_flight, new_stream, save_recording
 
 REPEATS = 5
@@ -51,7 +59,10 @@ TARGETS = {  # ratio to a bare mj_step, per physics step (per flight-step for th
     "reference_closed_loop": 0.15,
     "batch": 0.10,
     "mujoco_batch": 0.7,
+    "vector_env": 2.0,
 }
+LOOP_OVERHEAD_TARGET = 1.0  # a Python controller's loop may cost at most the plant's own physics time
+VECTOR_ENVS = 1024
 LOGGING_TARGET = 0.20  # logging may add at most 20 % to a run's time
 STARTUP_TARGET_S = 2.0
 CAMPAIGN_FLIGHTS = 10_000  # the campaign issue's 10,000 flights of 30 s ...
@@ -136,6 +147,47 @@ def run_logging(flight: float = 20.0, case: int = CASE) -> dict[str, float]:
     }
 
 
+class Trimmed:
+    """A controller of one's own that holds the hover trim: its own code costs next to nothing."""
+
+    sample_time = 0.02
+    name = "trimmed"
+
+    def __init__(self, inputs: np.ndarray):
+        self.inputs = inputs
+
+    def reset(self) -> None:
+        pass
+
+    def update(self, t: float, observation: np.ndarray) -> np.ndarray:
+        return self.inputs
+
+
+def run_controller_loop(flight: float = 20.0) -> dict[str, float]:
+    """The Python loop's own overhead for a controller of one's own on the reference model: the
+    flight's wall time less the plant's physics (the same applied inputs stepped alone) and the
+    controller's calls (timed alone), over the physics time. Best of REPEATS each."""
+    hover = trim()
+    controller, plant = Trimmed(hover.inputs), ReferenceModel()
+    flown = []
+    total = _best_s(lambda _: flown.append(fly_controller(plant, controller, hover.state, flight)))
+    applied, observations = flown[-1].applied, flown[-1].state[:, :12]
+
+    def physics(_):
+        plant.reset(hover.state)
+        for inputs in applied[:-1]:
+            plant.step(inputs, n=20)
+
+    def calls(_):
+        for k, observation in enumerate(observations):
+            controller.update(k * 0.02, observation)
+
+    physics_s, calls_s = _best_s(physics), _best_s(calls)
+    overhead = total - physics_s - calls_s
+    return {"loop_flight_s": total, "loop_physics_s": physics_s, "loop_controller_s": calls_s,
+            "loop_overhead_over_physics": overhead / physics_s}
+
+
 def _stage(what: str) -> None:
     """One line on stderr per measurement: the whole run takes minutes."""
     print(f"bench: {what} ...", file=sys.stderr, flush=True)
@@ -186,6 +238,15 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
         fly_batch(starts[:2], 0.04, plant=plant_name)  # compiled before timing
         timings[name] = _against(baseline, lambda p=plant_name: fly_batch(starts, batch_seconds, plant=p), flight_steps)
 
+    _stage(f"vector env of {VECTOR_ENVS} episodes")
+    vector = gymnasium.make_vec("mjheli/Hover-v0", num_envs=VECTOR_ENVS, vectorization_mode="vector_entry_point")
+    vector.reset(seed=1)
+    hold = np.tile(to_actions(hover.inputs, R50.input_limits), (VECTOR_ENVS, 1)).astype(np.float32)  # the trim, every episode
+    vector.step(hold)  # compiled before timing
+    env_steps = 50
+    timings["vector_env"] = _against(baseline, lambda: [vector.step(hold) for _ in range(env_steps)], env_steps * VECTOR_ENVS)
+    vector.close()
+
     result: dict[str, float] = {"bare_mj_step_us": baseline.best_us}
     for name, (us, ratio) in timings.items():
         result[f"{name}_us"] = us
@@ -193,6 +254,8 @@ def run(steps: int = 20000, flight: float = 20.0, batch: int = 1000, batch_secon
     result["reference_closed_loop_real_time_factor"] = 1e3 / timings["reference_closed_loop"][0]
     result["batch_flights"] = batch
     result["batch_seconds"] = batch_seconds
+    _stage("a controller of one's own on the reference model")
+    result.update(run_controller_loop(flight))
     _stage("a MuJoCo flight, its replay and its recording")
     result.update(run_logging(flight, case))
     if startup:
@@ -229,12 +292,16 @@ def main(argv: list[str] | None = None) -> None:
         "reference_closed_loop": f"reference closed-loop flight, per step ({args.flight:g} s)",
         "batch": f"batch of {args.batch} flights, per flight-step",
         "mujoco_batch": f"MuJoCo batch of {args.batch} flights, per flight-step",
+        "vector_env": f"vector env of {VECTOR_ENVS} episodes, per env-step",
     }
     for name, label in labels.items():
         ratio, target = r[f"{name}_over_bare"], TARGETS[name]
         verdict = "met" if ratio <= target else "MISSED"
         print(f"{label:<48}{r[f'{name}_us']:8.3f} us  {ratio:6.3f} x bare  (target <= {target:g}: {verdict})")
     print(f"{'reference closed loop, real-time factor':<48}{r['reference_closed_loop_real_time_factor']:8.0f} x")
+    overhead = r["loop_overhead_over_physics"]
+    print(f"{'own controller, Python loop overhead / physics':<48}{overhead:8.2f}        "
+          f"(target <= {LOOP_OVERHEAD_TARGET:g}: {'met' if overhead <= LOOP_OVERHEAD_TARGET else 'MISSED'})")
     print(f"{'MuJoCo closed-loop flight, case ' + str(r['logging_case']):<48}{r['closed_loop_flight_wall_s']:8.2f} s wall  "
           f"real-time factor {r['closed_loop_real_time_factor']:.0f}")
     print(f"{'reference replay of its inputs':<48}{r['reference_replay_wall_s']:8.3f} s wall")

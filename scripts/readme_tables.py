@@ -81,6 +81,7 @@ def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
         "reference_closed_loop": "reference model, closed-loop flight, per step",
         "batch": f"batch of {result['batch_flights']:g} flights, reference model, per flight-step",
         "mujoco_batch": f"batch of {result['batch_flights']:g} flights, MuJoCo (`mujoco.rollout`), per flight-step",
+        "vector_env": "vector environment of 1024 episodes (`mjheli/Hover-v0`), per env-step of 20 physics steps",
     }
     lines = ["| what | time | ratio to a bare step | target |", "|---|---|---|---|",
              f"| bare RK4 `mj_step` of the plant's model (best of the run) | {result['bare_mj_step_us']:.2f} us | 1 | |"]
@@ -88,6 +89,10 @@ def bench_table(result: dict[str, float], targets: dict[str, float]) -> str:
         ratio = result[f"{name}_over_bare"]
         met = "met" if ratio <= targets[name] else "missed"
         lines.append(f"| {label} | {result[f'{name}_us']:.2f} us | {ratio:.3f} | <= {targets[name]:g}: {met} |")
+    overhead = result["loop_overhead_over_physics"]
+    lines.append(f"| a controller of one's own on the reference model (Python loop, {result['loop_flight_s']:.2f} s for 20 s): the "
+                 f"loop's overhead over the plant's physics ({result['loop_physics_s']:.2f} s) | | {overhead:.2f} | <= "
+                 f"{targets['loop']:g}: {'met' if overhead <= targets['loop'] else 'missed'} |")
     factor = result["reference_closed_loop_real_time_factor"]
     lines.append(f"| reference model, real-time factor of the closed loop | {factor:.0f} x | | |")
     if "startup_s" in result:
@@ -197,7 +202,8 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
     _rewrite(readme, table)
     if bench:
         module = _script("bench")
-        table += "\n\n" + bench_table(module.run(), {**module.TARGETS, "campaign": module.CAMPAIGN_TARGET_S})
+        table += "\n\n" + bench_table(module.run(), {**module.TARGETS, "campaign": module.CAMPAIGN_TARGET_S,
+                                                       "loop": module.LOOP_OVERHEAD_TARGET})
         _rewrite(readme, table.split("\n\n", 1)[1], BENCH_START, BENCH_END)
     if campaign:
         with tempfile.TemporaryDirectory() as folder:

@@ -30,11 +30,12 @@ def test_bench_run_returns_positive_finite_timings():
     assert result["campaign_flights"] == 4
     assert result["campaign_extrapolated_s"] == pytest.approx(result["campaign_wall_s"] * 10_000 / 4, rel=1e-12)
     expected = {"bare_mj_step_us", "campaign_wall_s", "reference_closed_loop_real_time_factor", "closed_loop_flight_wall_s",
-                "reference_replay_wall_s", "save_recording_wall_s", "log_in_memory_wall_s", "logging_share_of_flight"}
+                "reference_replay_wall_s", "save_recording_wall_s", "log_in_memory_wall_s", "logging_share_of_flight",
+                "loop_flight_s", "loop_physics_s", "loop_controller_s", "loop_overhead_over_physics"}
     expected |= {f"{name}_{unit}" for name in bench.TARGETS for unit in ("us", "over_bare")}
     assert expected <= set(result)
     for key, value in result.items():
-        assert math.isfinite(value) and value > 0, key
+        assert math.isfinite(value) and (value > 0 or key == "loop_overhead_over_physics"), key  # an overhead may time as 0
     assert result["logging_case"] == bench.CASE and result["logging_samples"] == 26  # t = 0, 20 ms, ..., 0.5 s
     for name in bench.TARGETS:  # each ratio is against the baseline timed beside it, never faster than the best
         assert result[f"{name}_over_bare"] <= result[f"{name}_us"] / result["bare_mj_step_us"] * (1 + 1e-12)
@@ -47,9 +48,10 @@ def test_bench_main_prints_each_ratio_against_its_target(capsys):
     out = capsys.readouterr().out
     for label in ("bare RK4 mj_step", "Python callback", "native callback", "reference closed-loop flight",
                   "batch of 2 flights", "MuJoCo batch of 2 flights", "reference replay", "rerun logging",
-                  "campaign of 2 flights of 30 s", "extrapolated to 10,000 flights"):
+                  "campaign of 2 flights of 30 s", "extrapolated to 10,000 flights", "vector env of 1024 episodes",
+                  "own controller, Python loop overhead"):
         assert label in out, label
-    assert out.count("(target <=") == 7 and "start to first flight" not in out
+    assert out.count("(target <=") == 9 and "start to first flight" not in out
 
 
 def test_bench_main_rejects_too_few_steps(capsys):
