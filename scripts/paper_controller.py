@@ -211,7 +211,8 @@ def main(argv=None) -> None:
     except MjheliError as error:
         sys.exit(f"paper_controller.py: {error}")
     except KeyboardInterrupt:
-        sys.exit(130)
+        print("paper_controller.py: interrupted; nothing written", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":

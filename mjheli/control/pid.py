@@ -38,6 +38,7 @@ import numpy as np
 
 from mjheli.control.design import SAMPLE_TIME
 from mjheli.control.trim import trim
+from mjheli.physics.frames import wrapped_angle
 from mjheli.physics.params import R50, Params
 from mjheli.physics.state import PHI, THETA
 
@@ -83,11 +84,6 @@ def sqrt_controller(error: float, p: float, max_acceleration: float, max_rate: f
     else:
         rate = math.copysign(math.sqrt(2.0 * max_acceleration * (abs(error) - linear_distance / 2.0)), error)
     return min(max(rate, -max_rate), max_rate)
-
-
-def wrapped(angle: float) -> float:
-    """`angle` in [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class PID:
@@ -148,9 +144,9 @@ class CascadedPID:
         pitch_wanted = self.trim_pitch + min(max(self.forward_speed.step(u), -tune.max_tilt), tune.max_tilt)
         # attitude -> Euler rates wanted -> body rates wanted (the inverse of (4.26))
         shaping = (tune.max_angular_acceleration, tune.max_rate)
-        phi_dot = sqrt_controller(wrapped(roll_wanted - phi), tune.angle_p, *shaping)
-        theta_dot = sqrt_controller(wrapped(pitch_wanted - theta), tune.angle_p, *shaping)
-        psi_dot = sqrt_controller(wrapped(-psi), tune.heading_p, *shaping)
+        phi_dot = sqrt_controller(wrapped_angle(roll_wanted - phi), tune.angle_p, *shaping)
+        theta_dot = sqrt_controller(wrapped_angle(pitch_wanted - theta), tune.angle_p, *shaping)
+        psi_dot = sqrt_controller(wrapped_angle(-psi), tune.heading_p, *shaping)
         p_wanted = phi_dot - math.sin(theta) * psi_dot
         q_wanted = math.cos(phi) * theta_dot + math.sin(phi) * math.cos(theta) * psi_dot
         r_wanted = -math.sin(phi) * theta_dot + math.cos(phi) * math.cos(theta) * psi_dot

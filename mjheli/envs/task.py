@@ -33,6 +33,7 @@ import numpy as np
 from mjheli.campaigns.envelope import Envelope
 from mjheli.errors import InputError
 from mjheli.flights.flight import in_hover, initial_state
+from mjheli.physics.frames import wrapped_angle
 from mjheli.physics.params import Params
 from mjheli.physics.state import EULER, PHI, POSITION, RATES, THETA, VELOCITY, Z, checked_vector
 
@@ -81,10 +82,6 @@ def checked_actions(actions, shape: tuple[int, ...]) -> np.ndarray:
     return array
 
 
-def _wrapped(angles: np.ndarray) -> np.ndarray:
-    return (angles + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def observe(states: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """The observations (N, len(OBSERVATION_NAMES)) of states (N, N_STATES) with targets (N, 3)."""
     angles = states[:, EULER]
@@ -100,7 +97,7 @@ def distances(states: np.ndarray, targets: np.ndarray) -> np.ndarray:
 def rewards(states, targets, actions, trim_action, position_weight: float, terminated) -> np.ndarray:
     """The module docstring's reward (N,) of the steps that ended in `states` under `actions` (N, 4)."""
     penalty = (position_weight * distances(states, targets) + VELOCITY_WEIGHT * (states[:, VELOCITY] ** 2).sum(axis=1)
-               + ATTITUDE_WEIGHT * (_wrapped(states[:, EULER]) ** 2).sum(axis=1) + RATE_WEIGHT * (states[:, RATES] ** 2).sum(axis=1)
+               + ATTITUDE_WEIGHT * (wrapped_angle(states[:, EULER]) ** 2).sum(axis=1) + RATE_WEIGHT * (states[:, RATES] ** 2).sum(axis=1)
                + EFFORT_WEIGHT * ((actions - trim_action) ** 2).sum(axis=1))
     return HOVER_BONUS * in_hover(states) - penalty - TERMINATION_PENALTY * np.asarray(terminated)
 

@@ -10,14 +10,13 @@ per-sample storage.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import prange
 
 from mjheli.control.controller import NO_REFERENCE, update_into
 from mjheli.control.design import DesignArrays
 from mjheli.physics.compiled import OK, inline_kernel, kernel, parallel_kernel
+from mjheli.physics.frames import wrapped_angle
 from mjheli.physics.state import MEASUREMENT_NAMES, N_STATES, STATE_NAMES, WIND_SIZE
 from mjheli.plants.reference import rk4_steps
 
@@ -57,14 +56,9 @@ def fly_reference(pv, rotor, design, state, n_rows, n_steps, h, max_turn, states
 
 
 @inline_kernel
-def _wrapped(angle):
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@inline_kernel
 def _in_hover(state):
     for i in range(6, 9):
-        if abs(_wrapped(state[i])) >= HOVER_ANGLE:
+        if abs(wrapped_angle(state[i])) >= HOVER_ANGLE:
             return False
     return abs(state[3]) < HOVER_SPEED and abs(state[4]) < HOVER_SPEED and abs(state[5]) < HOVER_SPEED
 

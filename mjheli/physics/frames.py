@@ -93,6 +93,12 @@ def quaternion_ned_to_mujoco(qw: float, qx: float, qy: float, qz: float) -> tupl
 
 
 @inline_kernel
+def wrapped_angle(angle):
+    """An angle (or an array of them) [rad] in [-pi, pi): the short way round."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@inline_kernel
 def flip_yz(x: float, y: float, z: float) -> tuple[float, float, float]:
     """A vector between NED and MuJoCo's world, or between FRD and FLU: negate y and z."""
     return x, -y, -z
