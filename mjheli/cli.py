@@ -33,7 +33,7 @@ from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import SEVERITY_W20
 from mjheli.control.controller import HoverController
-from mjheli.control.controllers import make_controller
+from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import DESIGNS
 from mjheli.control.guidance import LIMIT_UNITS, MAP_SIZE, Guidance, GuidanceLimits, Waypoints, checked_heading, path_error, path_progress
 from mjheli.control.interface import checked_controller
@@ -63,8 +63,8 @@ from mjheli.recording.files import check_directory, check_target
 
 DEFAULT_CASE = 8  # phi = theta = psi = pi/4: a recovery that moves every axis
 CONTROLLER_METAVAR = "NAME|MODULE:NAME|FILE.py:NAME"
-CONTROLLER_HELP = ("a controller in place of a design (mjheli.control.interface): a registered one, or a class or factory "
-                   "taking the Params from a module or a file, e.g. my_controllers.py:Mine")
+CONTROLLER_HELP = (f"a controller in place of a design (mjheli.control.interface): a registered one ({', '.join(CONTROLLERS)}), "
+                   "or a class or factory taking the Params from a module or a file, e.g. my_controllers.py:Mine")
 DEFAULT_RECORDING = "mjheli-fly.rrd"
 DEFAULT_CAMPAIGN = "mjheli-campaign.parquet"
 DASK_TIMEOUT_S = 10.0  # how long --scheduler waits for the scheduler to answer

@@ -15,7 +15,8 @@ docs/figures/; with --position it flies scripts/position_hold.py's table (about 
 and writes its table between `<!-- position start -->` and `<!-- position end -->`, and the
 flown squares to docs/figures/square.png; with --paper it writes scripts/paper_controller.py's
 tables (about a minute) between `<!-- paper start -->` and `<!-- paper end -->`, in the README and
-in docs/model.md, and its figure to docs/figures/paper_cases.png.
+in docs/model.md, and its figure to docs/figures/paper_cases.png. It always writes the shipped PPO
+policy's training record (scripts/train_ppo.py) between `<!-- ppo start -->` and `<!-- ppo end -->`.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import os
 import sys
 import tempfile
@@ -36,6 +38,7 @@ from mjheli.campaigns.report import summarise, summary_rows
 from mjheli.cli import duration_argument
 from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import BASE_DESIGNS
+from mjheli.envs.policy import HOVER_PPO
 from mjheli.flights.scenario_table import ScenarioResult, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
 from mjheli.physics.params import MODEL_DIR, R50, load_params
@@ -47,6 +50,7 @@ CAMPAIGN_START, CAMPAIGN_END = "<!-- campaign start -->", "<!-- campaign end -->
 FLIGHT_ID_START, FLIGHT_ID_END = "<!-- flight-id start -->", "<!-- flight-id end -->"
 POSITION_START, POSITION_END = "<!-- position start -->", "<!-- position end -->"
 PAPER_START, PAPER_END = "<!-- paper start -->", "<!-- paper end -->"
+PPO_START, PPO_END = "<!-- ppo start -->", "<!-- ppo end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -178,6 +182,15 @@ def paper_block(figures: Path = FIGURES) -> str:
     return "\n\n".join([module.eigenvalue_table(), module.table(module.run()), module.extremes_table(flights)])
 
 
+def ppo_block() -> str:
+    """The shipped policy's training, from the record scripts/train_ppo.py wrote beside it."""
+    trained = json.loads(HOVER_PPO.with_suffix(".json").read_text())
+    return (f"The shipped policy (`models/policies/{HOVER_PPO.name}`, registered as `ppo`): PPO on `{trained['env']}`, "
+            f"{trained['timesteps']:,} steps in batches of {trained['envs']} episodes, seed {trained['seed']}, "
+            f"{trained['wall_time'] / 60:.1f} min of training on this machine ({os.cpu_count()} cores); the last 100 "
+            f"training episodes' mean return {trained['mean_return']:.0f}.")
+
+
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
         campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
@@ -193,6 +206,7 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         _rewrite(readme, block, PAPER_START, PAPER_END)
         _rewrite(readme.parent / "docs" / "model.md", block, PAPER_START, PAPER_END)  # its section 17
     replace_block(readme.read_text(), "")  # the markers are there: check before the flights
+    _rewrite(readme, ppo_block(), PPO_START, PPO_END)
     if bench:
         replace_block(readme.read_text(), "", BENCH_START, BENCH_END)
     if campaign:

@@ -1,11 +1,12 @@
 """A campaign on a Dask cluster (two local worker processes) equals the local run bit for bit, also
 when a worker is killed in the middle of it; a cluster without workers, or without its scheduler,
-ends the campaign instead of waiting for ever."""
+ends the campaign instead of waiting for ever; a controller from a file flies on the workers as here."""
 
 from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from distributed import Client, LocalCluster
@@ -117,3 +118,21 @@ def test_a_lost_scheduler_ends_the_campaign_in_one_line(tmp_path, monkeypatch):
                            rf"kept in {partial_directory(path)}"):
             run_campaign(SHORT, path, client=orphan, progress=False)
     assert (partial_directory(path) / "chunk-000000.parquet").exists()
+
+
+@pytest.mark.slow
+def test_a_controller_from_a_file_flies_on_the_workers_as_here(client, tmp_path):
+    """The example file's class reaches the workers by value (Dask's cloudpickle: its module is not
+    importable there), beside the registered PID: the same bits as the run in this process."""
+    example = Path(__file__).resolve().parents[1] / "examples" / "my_controller.py"
+    mine = tmp_path / "mine.py"
+    mine.write_text(example.read_text())
+    controllers = Campaign(flights=8, seed=4, designs=("derived", f"{mine}:Mine", "pid"), duration=4.0, cross_check=0.0,
+                           chunk_size=4)
+    here, there = tmp_path / "here.parquet", tmp_path / "there.parquet"
+    table = run_campaign(controllers, here, progress=False)
+    run_campaign(controllers, there, client=client, progress=False)
+    assert there.read_bytes() == here.read_bytes()
+    rows = table.to_pydict()
+    times = {name: [t for t, d in zip(rows["time_to_hover"], rows["design"]) if d == name] for name in ("derived", f"{mine}:Mine")}
+    assert times["derived"] == times[f"{mine}:Mine"] and sum(t is not None for t in times["derived"]) >= 1

@@ -79,13 +79,13 @@ def test_the_reward_is_the_documented_formula():
     state[:12] = [3.0, -4.0, 0.0, 0.3, -0.2, 0.1, 0.05, -0.02, 6.3, 0.1, 0.2, -0.3]  # in hover: psi = 6.3 wraps to 0.0168
     action = np.array([0.5, -0.5, 0.2, 0.0])
     psi = 6.3 - 2.0 * math.pi
-    penalty = (0.02 * 5.0 + 0.01 * (0.09 + 0.04 + 0.01) + 0.5 * (0.05**2 + 0.02**2 + psi**2) + 0.1 * (0.01 + 0.04 + 0.09)
+    cost = (0.02 * 5.0 + 0.01 * (0.09 + 0.04 + 0.01) + 0.5 * (0.05**2 + 0.02**2 + psi**2) + 0.1 * (0.01 + 0.04 + 0.09)
                + 0.01 * float(((action - env.trim_action) ** 2).sum()))
     reward = task.rewards(state[np.newaxis], np.zeros((1, 3)), action[np.newaxis], env.trim_action, 0.02, [False])[0]
-    assert reward == pytest.approx(1.0 - penalty, rel=0, abs=1e-12)
+    assert reward == pytest.approx(1.0 + math.exp(-cost), rel=0, abs=1e-12)
     state[3] = 0.5  # u = 0.5 m/s is outside the hover box: no bonus
     outside = task.rewards(state[np.newaxis], np.zeros((1, 3)), action[np.newaxis], env.trim_action, 0.02, [True])[0]
-    assert outside == pytest.approx(-penalty - 0.01 * (0.25 - 0.09) - 100.0, rel=0, abs=1e-12)
+    assert outside == pytest.approx(math.exp(-cost - 0.01 * (0.25 - 0.09)) - 100.0, rel=0, abs=1e-12)
 
 
 @pytest.mark.parametrize(("start", "conditions", "why"), [
@@ -102,7 +102,7 @@ def test_an_episode_terminates_with_the_reason_and_never_raises(start, condition
         if terminated:
             break
     assert terminated and not truncated and info["termination"].startswith(why), info
-    assert env.observation_space.contains(observation) and reward < -100.0 + 1.0
+    assert env.observation_space.contains(observation) and reward < -100.0 + 2.0
 
 
 def test_registration_truncates_after_max_episode_steps():

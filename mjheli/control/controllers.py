@@ -3,8 +3,11 @@ from an importable module or a Python file.
 
 A spec is NAME (a key of CONTROLLERS), MODULE:NAME or FILE.py:NAME, where NAME is a class or a
 factory called with the helicopter's `Params`; what it makes must be a
-`mjheli.control.interface.Controller`. A controller flown on Dask workers must be importable there
-(MODULE:NAME on the workers' path); a file is loaded in this process only.
+`mjheli.control.interface.Controller`. A registered name stands for a factory, or for the spec of
+one in a layer above this one (the trained policy of `mjheli.envs`). On Dask workers, a controller
+from MODULE:NAME is imported by name, so the module must be on their path; one from a file travels
+by value (Dask's cloudpickle: the file is not a module there), and what the file imports must be
+installed on the workers.
 """
 
 from __future__ import annotations
@@ -19,13 +22,17 @@ from mjheli.control.pid import pid_controller
 from mjheli.errors import InputError
 from mjheli.physics.params import Params
 
-CONTROLLERS: dict[str, Callable[[Params], Controller]] = {"pid": pid_controller}  # the cascaded PID (mjheli.control.pid)
+CONTROLLERS: dict[str, Callable[[Params], Controller] | str] = {
+    "pid": pid_controller,  # the cascaded PID (mjheli.control.pid)
+    "ppo": "mjheli.envs.policy:hover_ppo",  # the PPO policy of scripts/train_ppo.py (needs gymnasium: the test or rl extra)
+}
 
 
 def make_controller(spec: str, params: Params) -> Controller:
     """The controller `spec` names, made for `params`; an InputError of one line says what is wrong."""
     if spec in CONTROLLERS:
-        return CONTROLLERS[spec](params)
+        registered = CONTROLLERS[spec]
+        return make_controller(registered, params) if isinstance(registered, str) else registered(params)
     where, colon, name = spec.rpartition(":")
     if not colon or not where or not name.isidentifier():
         known = f"{', '.join(CONTROLLERS)}, " if CONTROLLERS else ""

@@ -12,11 +12,14 @@ Observation (float32, `OBSERVATION_NAMES`, each clipped to `OBSERVATION_BOUNDS`)
 
 Reward per 20 ms step (a the action in [-1, 1]^4, a_trim the hover trim's inputs as an action,
 d = |position - target| [m], Theta the Euler angles wrapped to (-pi, pi] [rad]):
-    r = HOVER_BONUS [in hover] - k_d d - VELOCITY_WEIGHT |v_b|^2 - ATTITUDE_WEIGHT |Theta|^2
-        - RATE_WEIGHT |omega_b|^2 - EFFORT_WEIGHT |a - a_trim|^2 - TERMINATION_PENALTY [terminated]
+    c = k_d d + VELOCITY_WEIGHT |v_b|^2 + ATTITUDE_WEIGHT |Theta|^2 + RATE_WEIGHT |omega_b|^2
+        + EFFORT_WEIGHT |a - a_trim|^2
+    r = HOVER_BONUS [in hover] + exp(-c) - TERMINATION_PENALTY [terminated]
 with "in hover" the box of `mjheli.flights.flight.in_hover` (Table 11.5: every |Euler angle| < 0.1 rad,
 every |body velocity| < 0.5 m/s; the heading to hold is psi = 0, the trim's) and k_d the
-environment's position weight.
+environment's position weight. Every step flown earns between 0 and 2, so flying on always pays
+better than ending the episode: with a cost per step instead, an agent far from hover learns that
+ending the episode early costs it least.
 
 An episode ends (terminated) when the plant fails (`mjheli.errors.MjheliError`), when the helicopter
 is more than MAX_OFFSET from the target, tilts beyond pi/2 (body z axis above the horizon:
@@ -45,11 +48,11 @@ MAX_RATE = 4.0 * math.pi  # rad/s, two turns a second: twice the largest start r
 OBSERVATION_BOUNDS = np.array([MAX_OFFSET] * 3 + [MAX_SPEED] * 3 + [1.0] * 6 + [MAX_RATE] * 3, dtype=np.float32)
 
 HOVER_BONUS = 1.0  # per step in the hover box
-VELOCITY_WEIGHT = 0.01  # per (m/s)^2: 10 m/s costs what leaving hover for a step does
+VELOCITY_WEIGHT = 0.01  # per (m/s)^2: at 10 m/s a step earns e^-1 of its best
 ATTITUDE_WEIGHT = 0.5  # per rad^2
 RATE_WEIGHT = 0.1  # per (rad/s)^2
 EFFORT_WEIGHT = 0.01  # per unit of action squared
-TERMINATION_PENALTY = 100.0  # once, on a failure or leaving the bounds: more than the bonus of the steps it saves
+TERMINATION_PENALTY = 100.0  # once, on a failure or leaving the bounds: the most that 50 steps (1 s) can earn
 HOVER_POSITION_WEIGHT = 0.01  # per m from the target, Hover-v0: holding a place matters less than holding hover
 WAYPOINT_POSITION_WEIGHT = 0.1  # per m, Waypoints-v0: reaching the target is the task
 WAYPOINT_BOX = (20.0, 20.0, 5.0)  # m, Waypoints-v0 draws its target within +- these of the origin (north, east, down)
@@ -96,10 +99,10 @@ def distances(states: np.ndarray, targets: np.ndarray) -> np.ndarray:
 
 def rewards(states, targets, actions, trim_action, position_weight: float, terminated) -> np.ndarray:
     """The module docstring's reward (N,) of the steps that ended in `states` under `actions` (N, 4)."""
-    penalty = (position_weight * distances(states, targets) + VELOCITY_WEIGHT * (states[:, VELOCITY] ** 2).sum(axis=1)
-               + ATTITUDE_WEIGHT * (wrapped_angle(states[:, EULER]) ** 2).sum(axis=1) + RATE_WEIGHT * (states[:, RATES] ** 2).sum(axis=1)
-               + EFFORT_WEIGHT * ((actions - trim_action) ** 2).sum(axis=1))
-    return HOVER_BONUS * in_hover(states) - penalty - TERMINATION_PENALTY * np.asarray(terminated)
+    cost = (position_weight * distances(states, targets) + VELOCITY_WEIGHT * (states[:, VELOCITY] ** 2).sum(axis=1)
+            + ATTITUDE_WEIGHT * (wrapped_angle(states[:, EULER]) ** 2).sum(axis=1) + RATE_WEIGHT * (states[:, RATES] ** 2).sum(axis=1)
+            + EFFORT_WEIGHT * ((actions - trim_action) ** 2).sum(axis=1))
+    return HOVER_BONUS * in_hover(states) + np.exp(-cost) - TERMINATION_PENALTY * np.asarray(terminated)
 
 
 def out_of_bounds(states: np.ndarray, targets: np.ndarray, ground: float) -> list[str]:
