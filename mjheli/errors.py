@@ -44,7 +44,8 @@ class EulerSingularityError(MjheliError, ValueError):
 
 
 class GroundError(MjheliError):
-    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above.
+    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above,
+    or the reference model's skids reached the ground it was given (`set_ground`; it models no contact).
 
     `time` [s] is the sample at which it was at or below the ground and `speed` its descent speed
     then [m/s, NED z velocity, positive down]: the impact speed.

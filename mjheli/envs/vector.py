@@ -11,6 +11,7 @@ a `HoverEnv` reset with seed s + i, so that the batch agrees with N single envir
 
 from __future__ import annotations
 
+import math
 from typing import ClassVar
 
 import gymnasium
@@ -36,7 +37,7 @@ def step_batch(pv, states, inputs, winds, running, h, n, max_turn, statuses, don
     for i in prange(states.shape[0]):
         statuses[i], done[i] = OK, 0
         if running[i]:
-            statuses[i], done[i] = rk4_steps(pv, True, states[i], inputs[i], winds[i], h, n, max_turn, failed[i])
+            statuses[i], done[i] = rk4_steps(pv, True, states[i], inputs[i], winds[i], math.inf, h, n, max_turn, failed[i])
 
 
 class HoverVectorEnv(gymnasium.vector.VectorEnv):

@@ -10,6 +10,8 @@ per-sample storage.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import prange
 
@@ -49,7 +51,7 @@ def fly_reference(pv, rotor, design, state, n_rows, n_steps, h, max_turn, states
         update_into(design, x_hat, x_i, row > 0, measurement, NO_REFERENCE, commanded[row], applied[row])
         estimates[row] = x_hat + design.estimate_offset
         if row < n_rows - 1:
-            status, done = rk4_steps(pv, rotor, state, applied[row], STILL_AIR, h, n_steps, max_turn, failed)
+            status, done = rk4_steps(pv, rotor, state, applied[row], STILL_AIR, math.inf, h, n_steps, max_turn, failed)
             if status != OK:
                 return status, row, done, failed
     return OK, n_rows, 0, failed
@@ -105,7 +107,7 @@ def fly_summary(pv, rotor, design, start, n_rows, n_steps, h, max_turn, dt, larg
         update_into(design, x_hat, x_i, k > 0, measurement, NO_REFERENCE, commanded, applied)
         note_saturation(commanded, applied, saturated)
         if k < n_rows - 1:
-            status, _ = rk4_steps(pv, rotor, state, applied, STILL_AIR, h, n_steps, max_turn, failed)
+            status, _ = rk4_steps(pv, rotor, state, applied, STILL_AIR, math.inf, h, n_steps, max_turn, failed)
             if status != OK:
                 row = k
                 break

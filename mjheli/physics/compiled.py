@@ -77,6 +77,7 @@ OK = 0
 ROTOR_DID_NOT_CONVERGE = 1  # thrust/inflow solve failed: an impossible stage state
 NOT_FINITE = 2  # the state left the finite numbers
 EULER_SINGULAR = 3  # the reference model's Euler angles are too close to theta = +-pi/2
+GROUNDED = 4  # a skid of the reference model reached the ground (it models no contact)
 
 
 def kernel(function):

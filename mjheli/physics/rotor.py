@@ -29,6 +29,7 @@ _INV_OMEGA, _INV_TIP_SPEED = PARAM_INDEX["inv_Omega"], PARAM_INDEX["inv_tip_spee
 _INV_TWO_RHO_A, _INV_L_T = PARAM_INDEX["inv_two_rho_A"], PARAM_INDEX["inv_l_t"]
 _RHO, _GAMMA_TAU = PARAM_INDEX["rho"], PARAM_INDEX["flapping_time_constant"]
 _HUB_SPRING, _K_BETA = PARAM_INDEX["hub_spring"], PARAM_INDEX["K_beta"]
+_GROUND_EFFECT = PARAM_INDEX["ground_effect_code"]
 _FIRST_ORDER, _BLADE_ELEMENT_TAIL, _AIRFRAME, _FIRST_ORDER_CR = (
     PARAM_INDEX[name] for name in (
         "first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code")
@@ -38,6 +39,12 @@ _K_GYRO, _T_GYRO = PARAM_INDEX["K_gyro"], PARAM_INDEX["T_gyro"]
 _S_FX, _S_FY, _S_FZ = PARAM_INDEX["S_fx"], PARAM_INDEX["S_fy"], PARAM_INDEX["S_fz"]
 _S_VF, _A_VF, _L_VF, _H_VF = (PARAM_INDEX[name] for name in ("S_vf", "a_vf", "l_vf", "h_vf"))
 _S_HS, _A_HS, _L_HS, _H_HS = (PARAM_INDEX[name] for name in ("S_hs", "a_hs", "l_hs", "h_hs"))
+
+# Ground effect (docs/model.md 18.4), hub heights over the ground in rotor radii: Cheeseman and
+# Bennett's closed form up to CLOSED_FORM_TOP, faded out to exactly none at GROUND_EFFECT_TOP, and
+# held at its value of GROUND_EFFECT_BOTTOM below it, where the image model is out of its range and
+# the skids hold the hub anyway (0.497 R over the ground at touchdown).
+GROUND_EFFECT_BOTTOM, CLOSED_FORM_TOP, GROUND_EFFECT_TOP = 0.5, 4.0, 5.0
 
 
 @inline_kernel
@@ -120,13 +127,52 @@ def flapping_per_inflow(pv, u, v):
 
 
 @inline_kernel
-def _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r, theta_0, v_i, dw_r):
+def ground_effect(pv, height):
+    """Cheeseman and Bennett's k = 1 - (R / 4 z)^2 at a main-rotor hub `height` z [m] over the ground
+    (docs/model.md 18.4): at equal induced power, the induced velocity in ground effect over the one
+    in free air. Exactly 1.0 where the option is off, from 5 R up and where there is no ground
+    (height inf); between 4 R and 5 R the deficit (R / 4 z)^2 fades out with a cubic smoothstep (C1);
+    below R / 2 it is that of R / 2."""
+    radius = pv[_R]
+    if pv[_GROUND_EFFECT] == 0.0 or not height < GROUND_EFFECT_TOP * radius:
+        return 1.0
+    x = max(height / radius, GROUND_EFFECT_BOTTOM)
+    deficit = (0.25 / x) ** 2
+    if x > CLOSED_FORM_TOP:
+        s = x - CLOSED_FORM_TOP
+        deficit *= 1.0 - s * s * (3.0 - 2.0 * s)
+    return 1.0 - deficit
+
+
+@inline_kernel
+def ground_inflow_factor(pv, height):
+    """The induced velocity at a given thrust in ground effect over the one in free air, k^(3/2) with
+    k = `ground_effect`: at equal induced power T v_i the thrust then grows by 1 / k and v_i falls by
+    k, Cheeseman and Bennett's result (docs/model.md 18.4). Exactly 1.0 where k is."""
+    k = ground_effect(pv, height)
+    return k * math.sqrt(k)
+
+
+@inline_kernel
+def hub_height(pv, ground, z, phi, theta):
+    """The main-rotor hub's height [m] over a ground at NED z `ground` (inf: none) of a body at NED
+    z `z` and attitude (phi, theta): the hub sits at FRD (l_m, y_m, -h_m) from the COG."""
+    if ground == math.inf:
+        return math.inf
+    st, ct = math.sin(theta), math.cos(theta)
+    z_hub = z - st * pv[_L_M] + math.sin(phi) * ct * pv[_Y_M] - math.cos(phi) * ct * pv[_H_M]
+    return ground - z_hub
+
+
+@inline_kernel
+def _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r, theta_0, v_i, dw_r, ground):
     """One pass of (6.1)-(6.6) at a guessed v_i: (T, G(v_i), dG/dv_i), for a rotor of thrust
     constant `k_thrust` (6.1), 1 / (2 rho A), speed and radius.
 
     `w_r` is the rotor-normal inflow (6.3) at this v_i and `dw_r` its derivative d w_r / d v_i
     (non-zero when the flapping, and so the disc's tilt, depends on v_i). G is the inflow that
-    the thrust at v_i demands; the solution is its fixed point.
+    the thrust at v_i demands, times `ground`, the ground's reduction of the induced velocity at a
+    given thrust (1.0 in free air: the same floats); the solution is its fixed point.
     """
     thrust = (w_r + (2.0 / 3.0) * omega * radius * theta_0 - v_i) * k_thrust  # (6.1), (6.7)
     half_vhat2 = 0.5 * (u * u + v * v + w_r * (w_r - 2.0 * v_i))  # (6.6)
@@ -139,19 +185,37 @@ def _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r, theta_0, v_i,
     d_half_vhat2 = w_r * dw_r - dw_r * v_i - w_r
     d_t = k_thrust * (dw_r - 1.0) * inv_two_rho_a
     d_g2 = (half_vhat2 * d_half_vhat2 + t * d_t) / root - d_half_vhat2
-    return thrust, g, 0.5 * d_g2 / g
+    return thrust, g * ground, 0.5 * d_g2 / g * ground
 
 
 @inline_kernel
-def solve_inflow(pv, u, v, w_r0, dw_r, theta_0):
-    """`rotor_inflow` of the main rotor: (T, v_i, converged)."""
-    return rotor_inflow(pv[_THRUST_CONSTANT], pv[_INV_TWO_RHO_A], pv[_OMEGA], pv[_R], u, v, w_r0, dw_r, theta_0, math.inf)
+def solve_inflow(pv, u, v, w_r0, dw_r, theta_0, ground):
+    """`rotor_inflow` of the main rotor: (T, v_i, converged); `ground` as in `_inflow_map`.
+
+    Near flat pitch (on the ground, or in a steep descent or climb) (6.2), which takes v_i >= 0, has
+    a second family of roots with the thrust reversed: the unbounded search landed there (at flat
+    pitch in hover or a slow climb T = -423 N for the R-50, v_i = 4.7 m/s). So, as for the tail rotor,
+    where the blades' inflow at v_i = 0 asks for negative thrust the rotor is solved mirrored (T and
+    v_i change sign with the inflow and the pitch), and where the search still ends at T < 0 it is
+    repeated in the bracket that ends at zero thrust. A solution the unbounded search finds with
+    T >= 0 and a positive blade inflow is unchanged, to the bit.
+    """
+    k_thrust, inv_two_rho_a, omega, radius = pv[_THRUST_CONSTANT], pv[_INV_TWO_RHO_A], pv[_OMEGA], pv[_R]
+    side = 1.0 if w_r0 + (2.0 / 3.0) * omega * radius * theta_0 >= 0.0 else -1.0
+    w_r0, theta_0 = side * w_r0, side * theta_0  # w_r = w_r0 + dw_r v_i keeps its dw_r when both change sign
+    thrust, v_i, converged = rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta_0, math.inf, ground)
+    if thrust < 0.0 and dw_r < 1.0:
+        zero_thrust = (w_r0 + (2.0 / 3.0) * omega * radius * theta_0) / (1.0 - dw_r)  # (6.1) with w_r = w_r0 + dw_r v_i
+        if zero_thrust > 0.0:
+            thrust, v_i, converged = rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta_0, zero_thrust, ground)
+    return side * thrust, side * v_i, converged
 
 
 @inline_kernel
-def rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta_0, upper):
+def rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta_0, upper, ground):
     """(T, v_i, converged): the root of h(v_i) = v_i - G(v_i) by Newton's method in a shrinking
-    bracket [0, `upper`], for the rotor of `_inflow_map` with in-plane velocities u, v.
+    bracket [0, `upper`], for the rotor of `_inflow_map` (and its `ground` factor) with in-plane
+    velocities u, v.
 
     The inflow w_r = w_r0 + dw_r v_i is affine in v_i. h(0) = -G(0) <= 0 and h grows without
     bound (G grows like sqrt(v_i)), so a root is always bracketed; a Newton step that leaves
@@ -164,7 +228,7 @@ def rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta
     v_i = 0.5 * (math.sqrt(a * a + 4.0 * a * w_b0) - a) if w_b0 > 0.0 else 0.0
     low, high = 0.0, upper
     for _ in range(_MAX_ITERATIONS):
-        thrust, g, dg = _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0 + dw_r * v_i, theta_0, v_i, dw_r)
+        thrust, g, dg = _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0 + dw_r * v_i, theta_0, v_i, dw_r, ground)
         h = v_i - g
         if h == 0.0:
             return thrust, v_i, True
@@ -184,10 +248,11 @@ def rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta
 
 
 @inline_kernel
-def main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, theta_0):
+def main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, theta_0, ground):
     """(T, v_i, beta_1s, beta_1c, converged): thrust, inflow and flapping solved together; the
     flapping needs v_i (6.18)-(6.19), the thrust needs the flapping (6.3). (p, q) are the body's
-    rates over the earth, (u_a, v_a, w_a, p_a, q_a) its motion relative to the air (`flapping`).
+    rates over the earth, (u_a, v_a, w_a, p_a, q_a) its motion relative to the air (`flapping`);
+    `ground` scales the induced velocity (`_inflow_map`).
 
     The flapping is affine in v_i, beta = beta(v_i = 0) + v_i d beta / d v_i, so the disc's
     inflow w_r is affine in v_i too and the coupled problem is one scalar equation.
@@ -196,7 +261,7 @@ def main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, theta_0):
     d_beta_1s, d_beta_1c = flapping_per_inflow(pv, u_a, v_a)
     w_r0 = w_a + (beta_1c + pv[_I_S]) * u_a - beta_1s * v_a  # (6.3) at v_i = 0
     dw_r = d_beta_1c * u_a - d_beta_1s * v_a  # d/dv_i of (beta_1c u - beta_1s v)
-    thrust, v_i, converged = solve_inflow(pv, u_a, v_a, w_r0, dw_r, theta_0)
+    thrust, v_i, converged = solve_inflow(pv, u_a, v_a, w_r0, dw_r, theta_0, ground)
     return thrust, v_i, beta_1s + d_beta_1s * v_i, beta_1c + d_beta_1c * v_i, converged
 
 
@@ -260,7 +325,7 @@ def tail_rotor(pv, u, v, w, p, q, r, theta_t):
     w_r, theta_t = side * w_r, side * theta_t
     thrust, v_i, converged = rotor_inflow(
         pv[_TAIL_THRUST_CONSTANT], inv_two_rho_a, omega, radius, u - h_t * q, w + l_t * q, w_r, 0.0, theta_t,
-        w_r + (2.0 / 3.0) * omega * radius * theta_t,
+        w_r + (2.0 / 3.0) * omega * radius * theta_t, 1.0,
     )
     return -side * thrust, side * v_i, converged
 
@@ -334,23 +399,25 @@ def control_rotor_rates(pv, beta_CR1s, beta_CR1c, beta_CR1s_dot, beta_CR1c_dot, 
 
 
 @inline_kernel
-def rotor(pv, p, q, r, u_a, v_a, w_a, p_a, q_a, r_a, beta_CR1s, beta_CR1c, beta_1s, beta_1c, r_fb, u_lat, u_long, u_col, u_ped):
+def rotor(pv, p, q, r, u_a, v_a, w_a, p_a, q_a, r_a, beta_CR1s, beta_CR1c, beta_1s, beta_1c, r_fb, u_lat, u_long, u_col, u_ped, height):
     """The whole rotor system at one instant: mixer -> thrust/inflow/flapping -> wrench.
 
     (p, q, r) are the body's rates over the earth, which the blades' gyroscopic terms and the yaw
     gyro feel; (u_a, v_a, w_a, p_a, q_a, r_a) its motion relative to the air, which the aerodynamics
-    of the rotors and the airframe feel (the same numbers in still air). Returns (f_x, f_y, f_z,
+    of the rotors and the airframe feel (the same numbers in still air). `height` is the main-rotor
+    hub's over the ground [m] (inf: none), for the ground effect (`ground_effect`). Returns (f_x, f_y, f_z,
     L, M, N, T, v_i, beta_1s, beta_1c, A_MR, B_MR, T_TR, Q, d beta_1s/dt, d beta_1c/dt, d r_fb/dt,
     converged). With the report's algebraic flapping the states beta_1s, beta_1c are not read and
     their rates are 0; first-order flapping flies them (section 15.1).
     """
     A_MR, B_MR = mix(pv, u_lat, u_long, beta_CR1s, beta_CR1c)
+    ground = ground_inflow_factor(pv, height)
     if pv[_FIRST_ORDER] == 0.0:
-        T, v_i, b1s, b1c, converged = main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, u_col)
+        T, v_i, b1s, b1c, converged = main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, u_col, ground)
         b1s_dot = b1c_dot = 0.0
     else:
         b1s, b1c = beta_1s, beta_1c
-        T, v_i, converged = solve_inflow(pv, u_a, v_a, w_a + (b1c + pv[_I_S]) * u_a - b1s * v_a, 0.0, u_col)  # (6.3)
+        T, v_i, converged = solve_inflow(pv, u_a, v_a, w_a + (b1c + pv[_I_S]) * u_a - b1s * v_a, 0.0, u_col, ground)  # (6.3)
         steady_1s, steady_1c = steady_flapping(pv, p, q, p_a, q_a, A_MR, B_MR, u_a, v_a, w_a, v_i, u_col)
         b1s_dot, b1c_dot = (steady_1s - b1s) / pv[_GAMMA_TAU], (steady_1c - b1c) / pv[_GAMMA_TAU]
     t_tr, r_fb_dot = 0.0, 0.0
@@ -387,12 +454,19 @@ def main_rotor_flapping(
     return flapping(params.vector, p, q, _air_rate(p_a, p), _air_rate(q_a, q), A_MR, B_MR, u, v, w, v_i, theta_0)
 
 
+def ground_effect_factor(params: Params, height: float) -> float:
+    """Cheeseman and Bennett's k at a hub `height` [m] over the ground: `ground_effect`."""
+    return ground_effect(params.vector, float(height))
+
+
 def thrust_inflow(
-    params: Params, *, u: float, v: float, w: float, beta_1s: float, beta_1c: float, theta_0: float,
+    params: Params, *, u: float, v: float, w: float, beta_1s: float, beta_1c: float, theta_0: float, height: float = math.inf,
 ) -> tuple[float, float]:
-    """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence."""
+    """(T [N], v_i [m/s]) for a given tip-path plane, (6.1)-(6.7) solved to convergence, with the hub
+    `height` [m] over the ground (default: none) for the ground effect."""
     w_r = w + (beta_1c + params.i_s) * u - beta_1s * v  # (6.3)
-    thrust, v_i, converged = solve_inflow(params.vector, u, v, w_r, 0.0, theta_0)
+    ground = ground_inflow_factor(params.vector, float(height))
+    thrust, v_i, converged = solve_inflow(params.vector, u, v, w_r, 0.0, theta_0, ground)
     if not converged:
         raise _not_converged("thrust/inflow", u=u, v=v, w=w, theta_0=theta_0)
     return thrust, v_i
@@ -410,7 +484,7 @@ def solve_main_rotor(
     A_MR: float, B_MR: float, theta_0: float, p_a: float | None = None, q_a: float | None = None,
 ) -> MainRotor:
     """Thrust, inflow and flapping solved together: `main_rotor`; the rates as in `main_rotor_flapping`."""
-    *solution, converged = main_rotor(params.vector, p, q, u, v, w, _air_rate(p_a, p), _air_rate(q_a, q), A_MR, B_MR, theta_0)
+    *solution, converged = main_rotor(params.vector, p, q, u, v, w, _air_rate(p_a, p), _air_rate(q_a, q), A_MR, B_MR, theta_0, 1.0)
     if not converged:
         raise _not_converged("thrust/inflow/flapping", u=u, v=v, w=w, p=p, q=q, A_MR=A_MR, B_MR=B_MR, theta_0=theta_0)
     return MainRotor(*solution)
@@ -477,13 +551,14 @@ def evaluate_rotor(
     params: Params, *, u: float, v: float, w: float, p: float, q: float, r: float,
     beta_CR1s: float, beta_CR1c: float, beta_1s: float, beta_1c: float, r_fb: float,
     u_lat: float, u_long: float, u_col: float, u_ped: float,
-    p_a: float | None = None, q_a: float | None = None, r_a: float | None = None,
+    p_a: float | None = None, q_a: float | None = None, r_a: float | None = None, height: float = math.inf,
 ) -> RotorOutput:
     """The whole rotor system at one instant: `rotor`. (u, v, w) is the body's velocity relative to
     the air, (p, q, r) its rates over the earth and (p_a, q_a, r_a) relative to the air (default:
-    still air, the same rates)."""
+    still air, the same rates); `height` the hub's over the ground [m] (default: none)."""
     p_a, q_a, r_a = _air_rate(p_a, p), _air_rate(q_a, q), _air_rate(r_a, r)
-    out = rotor(params.vector, p, q, r, u, v, w, p_a, q_a, r_a, beta_CR1s, beta_CR1c, beta_1s, beta_1c, r_fb, u_lat, u_long, u_col, u_ped)
+    out = rotor(params.vector, p, q, r, u, v, w, p_a, q_a, r_a, beta_CR1s, beta_CR1c, beta_1s, beta_1c, r_fb, u_lat, u_long, u_col, u_ped,
+                float(height))
     if not out[-1]:
         raise _not_converged("thrust/inflow/flapping", u=u, v=v, w=w, p=p, q=q, u_col=u_col)
     return RotorOutput(out[0:3], out[3:6], MainRotor(*out[6:10]), *out[10:14], out[14:17])

@@ -28,6 +28,13 @@ actuation is disabled: `load_model` compiles so and never touches the global cal
 keeps whatever swaps it (Python-callback steps, the native callback's start-up check) apart
 from each other and from native steps.
 
+The ground (docs/model.md section 18, `mjheli.plants.ground`): none by default, and then contacts
+are disabled in MuJoCo, so the plant steps exactly as a plant without a floor. `set_ground(z)`
+moves the scene's floor to NED height z and enables contacts: the skid and fuselage collision
+geoms meet it as spring-dampers (`mjheli.plants.ground.contact_parameters`); `contacts()` and
+`on_ground` report what touches it. While nothing touches it, MuJoCo has no constraint to solve
+and the flight is the one without ground, bit for bit.
+
 MuJoCo's own warnings are caught (no console line, no MUJOCO_LOG.TXT): during a step they
 become part of the `DivergenceError`, elsewhere a Python `RuntimeWarning`. Autoreset is
 disabled: a diverging run raises `DivergenceError` and never restarts silently.
@@ -59,6 +66,7 @@ from mjheli.physics.state import (
     checked_wind,
     divergence,
 )
+from mjheli.plants import ground
 from mjheli.plants import native as native_callback
 from mjheli.plants.mujoco_rotor import mujoco_stage
 from mjheli.plants.mujoco_state import from_mujoco, to_mujoco
@@ -71,10 +79,10 @@ ROTOR_STATE_RATES = slice(4, 4 + N_ROTOR_STATES)  # ctrl: d/dt of act = the roto
 
 def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     """models/scene.xml with the body's mass and inertia, the pilot inputs' ranges, gravity and
-    the timestep from `params`.
+    the timestep from `params`, and the skids' contact with the floor (`mjheli.plants.ground`).
 
     Contacts and autoreset are disabled whatever the file says: the plant flies in free air,
-    like the reference model, and must stop on divergence.
+    like the reference model, until a ground is set, and must stop on divergence.
     """
     spec = mujoco.MjSpec.from_file(str(SCENE))
     body = spec.body(BODY)
@@ -85,6 +93,7 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.timestep = timestep
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC  # the normal force apart from the friction (docs/model.md 18.2)
     spec.nuserdata = native_callback.USERDATA_SIZE
     flags = spec.option.disableflags | mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
     # The compiler runs the control callback on scratch data, which a Python callback cannot take;
@@ -93,6 +102,13 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_ACTUATION
     model = spec.compile()
     model.opt.disableflags = flags
+    solref, solimp = ground.contact_parameters(params.m, params.g, model.body_invweight0[model.body(BODY).id, 0])
+    for name in ground.COLLISION_GEOMS:
+        geom = model.geom(name).id
+        model.geom_solref[geom], model.geom_solimp[geom], model.geom_friction[geom, 0] = solref, solimp, ground.GROUND_FRICTION
+        model.geom_priority[geom] = 1  # a contact takes this geom's parameters, not the floor's
+    # the floor's frame is computed from its geom_pos (not taken as the world's), so that set_ground can move it
+    model.geom_sameframe[model.geom(ground.FLOOR).id] = mujoco.mjtSameFrame.mjSAMEFRAME_NONE
     return model
 
 
@@ -126,6 +142,9 @@ class MujocoPlant:
         self._block = native_callback.block_for(params.vector, body, rotor)  # what the native callback reads
         self._wind = self._block[native_callback.WIND]  # a view: both callbacks read the wind there
         self._tag = np.array(native_callback.tag(self._block))  # written before each call: resets clear userdata
+        self._floor = self.model.geom(ground.FLOOR).id
+        self._parts = {self.model.geom(name).id: name.removesuffix("_collision") for name in ground.COLLISION_GEOMS}
+        self._ground: float | None = None
         self.reset(np.zeros(N_STATES))
 
     @property
@@ -154,6 +173,62 @@ class MujocoPlant:
     def set_wind(self, wind) -> None:
         """Fly the following steps in `wind` (`mjheli.physics.state.WIND_NAMES`), held until set again."""
         self._wind[:] = checked_wind(wind)
+
+    @property
+    def ground(self) -> float | None:
+        """The ground's NED height [m] (positive down), or None: no ground."""
+        return self._ground
+
+    def set_ground(self, z) -> None:
+        """Fly over a ground at NED height `z` [m] (positive down: 10.0 is 10 m below the start), or
+        with None in free air (the default). Held across `reset` until set again.
+
+        With a ground the floor of models/scene.xml lies there (MuJoCo world z = -z) and contacts are
+        on: the skids (and the fuselage, should it tip over) meet it as the spring-dampers of
+        docs/model.md 18.2, 1.5 cm deflection under the weight, critically damped, friction 0.8; and
+        the rotor feels it where the parameter file turns the ground effect on. With None contacts
+        are off, as the plant always flew.
+        """
+        z = ground.checked_ground(z)
+        flags = self.model.opt.disableflags
+        if z is None:
+            self.model.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
+        else:
+            self.model.opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+            self.model.geom_pos[self._floor, 2] = -z
+        self._block[native_callback.GROUND] = math.inf if z is None else z
+        self._ground = z
+
+    def contacts(self) -> tuple[ground.GroundContact, ...]:
+        """What touches the ground now (`mjheli.plants.ground.GroundContact`, NED): one entry per
+        MuJoCo contact, up to two a skid (its end spheres) and one the fuselage; empty without a
+        ground. Runs mj_forward at the current state and inputs (what the next step recomputes
+        anyway), so the forces are those of this state, not of the step's last integrator stage."""
+        if self._ground is None:
+            return ()
+        self._call(self._pilot.copy(), mujoco.mj_forward, 1)
+        m, d = self.model, self.data
+        found = []
+        wrench = np.zeros(6)
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            ours = contact.geom[1] if contact.geom[0] == self._floor else contact.geom[0]
+            if self._floor not in contact.geom or ours not in self._parts:
+                continue
+            mujoco.mj_contactForce(m, d, i, wrench)
+            # the force of geom[0] on geom[1], in the contact frame (rows: normal, tangents)
+            world = contact.frame.reshape(3, 3).T @ wrench[:3]
+            on_us = world if contact.geom[1] == ours else -world
+            found.append(ground.GroundContact(
+                part=self._parts[ours], point=contact.pos * (1.0, -1.0, -1.0), normal_force=float(wrench[0]),
+                force=on_us * (1.0, -1.0, -1.0), depth=float(-contact.dist),
+            ))
+        return tuple(found)
+
+    @property
+    def on_ground(self) -> bool:
+        """Whether a skid touches the ground now (`contacts`)."""
+        return any(contact.part.startswith("skid") for contact in self.contacts())
 
     def step(self, inputs, n: int = 1) -> np.ndarray:
         """Advance n physics steps with `inputs` held; returns the new state (a copy).
@@ -222,7 +297,8 @@ class MujocoPlant:
 
     def _apply_rotor(self) -> None:
         """The control callback: rotor wrench and control-rotor rates at this integrator stage."""
-        if not mujoco_stage(self.params.vector, self._qvel, self._xmat, self._act, self._pilot, self._wind, self._xfrc, self._rates):
+        if not mujoco_stage(self.params.vector, self._qpos, self._qvel, self._xmat, self._act, self._pilot, self._wind,
+                            self._block[native_callback.GROUND], self._xfrc, self._rates):
             raise RotorConvergenceError(f"thrust/inflow/flapping did not converge at qvel {self._qvel.tolist()}")
 
     def _check(self, cause: str | None = None, rotor_error: str = "") -> None:

@@ -12,7 +12,7 @@ callback, which runs the same kernel (`mjheli.plants.mujoco_rotor.mujoco_stage`)
 
 How the callback finds a plant: each plant's MjData carries in `userdata` a tag (`MAGIC`), the
 address and length of a float64 block the plant owns (status, first-failure time and state,
-body id, rotor on/off, then the parameter vector) and a check of the three keyed with a number
+body id, rotor on/off, wind, ground, then the parameter vector) and a check of the three keyed with a number
 drawn afresh in every process, so that no model from a file can carry a valid tag and point the
 callback at memory it does not own. Anything else that MuJoCo steps or compiles (its compiler's
 scratch data, a user's own model) fails the tag test and is left untouched, so the callback can
@@ -48,11 +48,12 @@ _CHECK_BITS = (1 << 52) - 1  # the check is a whole number below 2**52: exact in
 _SECRET = int.from_bytes(os.urandom(8), "little") & _CHECK_BITS  # this process's key of the check
 
 # The plant's block, float64: [status, time, qpos(7), qvel(6), act(N_ROTOR_STATES), body, rotor,
-# wind(WIND_SIZE), params...]
+# wind(WIND_SIZE), ground (its NED z; inf: none), params...]
 STATUS, TIME, QPOS, QVEL, ACT = 0, 1, slice(2, 9), slice(9, 15), slice(15, 15 + N_ROTOR_STATES)
 BODY, ROTOR = 15 + N_ROTOR_STATES, 16 + N_ROTOR_STATES
 _WIND_START = ROTOR + 1
-WIND, PARAMS = slice(_WIND_START, _WIND_START + WIND_SIZE), _WIND_START + WIND_SIZE
+WIND, GROUND = slice(_WIND_START, _WIND_START + WIND_SIZE), _WIND_START + WIND_SIZE
+PARAMS = GROUND + 1
 
 _C_SCALARS = {
     "char": ctypes.c_char, "unsigned char": ctypes.c_ubyte, "int": ctypes.c_int, "unsigned int": ctypes.c_uint,
@@ -200,7 +201,7 @@ def native_control(m, d, secret, o_nuserdata, o_userdata, o_time, o_qpos, o_qvel
         ctrl = numba.carray(_load_pointer(d, o_ctrl), 4 + N_ROTOR_STATES)
         xmat = numba.carray(_load_pointer(d, o_xmat), 9 * (body + 1))[9 * body :]
         wind = block[_WIND_START : _WIND_START + WIND_SIZE]
-        if not mujoco_stage(block[PARAMS:], qvel, xmat, act, ctrl[0:4], wind, xfrc, ctrl[4:]):
+        if not mujoco_stage(block[PARAMS:], qpos, qvel, xmat, act, ctrl[0:4], wind, block[GROUND], xfrc, ctrl[4:]):
             status = ROTOR_DID_NOT_CONVERGE
     if status != OK:
         if block[STATUS] == OK:  # keep the first failure: time and stage state
@@ -255,9 +256,9 @@ def disable(reason: str) -> None:
 
 
 def block_for(params_vector: np.ndarray, body: int, rotor: bool) -> np.ndarray:
-    """A plant's block (see the module docstring), with status clear."""
+    """A plant's block (see the module docstring), with status clear, in still air and without ground."""
     block = np.zeros(PARAMS + len(params_vector))
-    block[BODY], block[ROTOR], block[PARAMS:] = body, float(rotor), params_vector
+    block[BODY], block[ROTOR], block[GROUND], block[PARAMS:] = body, float(rotor), math.inf, params_vector
     return block
 
 

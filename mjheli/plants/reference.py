@@ -2,6 +2,10 @@
 
 The derivatives and the RK4 steps are compiled kernels (`mjheli.physics.compiled`); `ReferenceModel`
 checks its arguments, runs `rk4_steps` for all n steps at once and turns its status into errors.
+
+The reference model is airborne only: it cross-checks the rotor and the rigid body, and models no
+contact (docs/model.md 18.3). Over a ground (`set_ground`) it feels the rotor's ground effect and
+stops with `GroundError` at the end of the first step in which a skid reaches the ground.
 """
 
 from __future__ import annotations
@@ -10,17 +14,20 @@ import math
 
 import numpy as np
 
-from mjheli.errors import EulerSingularityError, RotorConvergenceError
-from mjheli.physics.compiled import EULER_SINGULAR, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, inline_kernel, kernel
+from mjheli.errors import EulerSingularityError, GroundError, RotorConvergenceError
+from mjheli.physics.compiled import EULER_SINGULAR, GROUNDED, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE, inline_kernel, kernel
 from mjheli.physics.frames import body_to_earth, transposed
 from mjheli.physics.helicopter import air_relative, rotor_and_flybar, still
 from mjheli.physics.params import R50, Params
 from mjheli.physics.rigid_body import COS_THETA_MIN, body_derivatives, check_euler_angles
+from mjheli.physics.rotor import hub_height
 from mjheli.physics.state import (
     BETA_CR1S,
     N_STATES,
+    PHI,
     THETA,
     WIND_SIZE,
+    Z,
     checked_inputs,
     checked_state,
     checked_step_count,
@@ -28,6 +35,7 @@ from mjheli.physics.state import (
     checked_wind,
     divergence,
 )
+from mjheli.plants.ground import SKID_ENDS, SKID_RADIUS, checked_ground
 
 # Near the 3-2-1 singularity the Euler rates are the body rate times up to 1/|cos theta|: a step
 # turns the angles by about h |omega| / |cos theta|, of which h |omega| (1/|cos theta| - 1) is the
@@ -38,10 +46,11 @@ MAX_EULER_TURN_PER_STEP = 0.01  # rad, the excess turn per step
 
 
 @kernel
-def derivatives_into(pv, with_rotor, s, u, wind, out):
+def derivatives_into(pv, with_rotor, s, u, wind, ground, out):
     """Writes the time derivative of state `s` (N_STATES) under inputs `u` and `wind` (6: the air's
-    NED velocity and angular velocity) into `out`; returns whether the rotor solve converged
-    (always True without the rotor)."""
+    NED velocity and angular velocity) over a ground at NED z `ground` (inf: none; the rotor's
+    ground effect) into `out`; returns whether the rotor solve converged (always True without the
+    rotor)."""
     if not with_rotor:
         body_derivatives(pv, s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, out)
         out[BETA_CR1S:] = 0.0
@@ -51,19 +60,20 @@ def derivatives_into(pv, with_rotor, s, u, wind, out):
     if not still(wind):
         to_body = transposed(body_to_earth(s[6], s[7], s[8]))
         u_a, v_a, w_a, p_a, q_a, r_a = air_relative(to_body, wind, u_b, v_b, w_b, p_b, q_b, r_b)
+    height = hub_height(pv, ground, s[Z], s[PHI], s[THETA])
     f_x, f_y, f_z, L, M, N, converged = rotor_and_flybar(
-        pv, u_b, v_b, w_b, p_b, q_b, r_b, u_a, v_a, w_a, p_a, q_a, r_a, s[BETA_CR1S:], u[0], u[1], u[2], u[3], out[BETA_CR1S:]
+        pv, u_b, v_b, w_b, p_b, q_b, r_b, u_a, v_a, w_a, p_a, q_a, r_a, s[BETA_CR1S:], u[0], u[1], u[2], u[3], height, out[BETA_CR1S:]
     )[:7]
     body_derivatives(pv, s, f_x, f_y, f_z, L, M, N, out)
     return converged
 
 
 @inline_kernel
-def _stage(pv, with_rotor, s, u, wind, out):
+def _stage(pv, with_rotor, s, u, wind, ground, out):
     """`derivatives_into` with the status of the stage: OK, ROTOR_DID_NOT_CONVERGE, EULER_SINGULAR."""
     if abs(math.cos(s[7])) < COS_THETA_MIN:
         return EULER_SINGULAR
-    return OK if derivatives_into(pv, with_rotor, s, u, wind, out) else ROTOR_DID_NOT_CONVERGE
+    return OK if derivatives_into(pv, with_rotor, s, u, wind, ground, out) else ROTOR_DID_NOT_CONVERGE
 
 
 @inline_kernel
@@ -74,9 +84,10 @@ def _advance(s, dt, k, out):
 
 
 @kernel
-def rk4_steps(pv, with_rotor, state, u, wind, h, n, max_turn, failed):
+def rk4_steps(pv, with_rotor, state, u, wind, ground, h, n, max_turn, failed):
     """Advance `state` in place by up to n classical RK4 steps of size h under inputs `u` and
-    `wind` (6, held like the inputs).
+    `wind` (6, held like the inputs), over a ground at NED z `ground` that only the rotor's ground
+    effect feels (inf: none; `rk4_steps_over_ground` stops at it).
 
     Returns (status, steps done). On a failure `state` keeps the last good state and `failed`
     holds the offending one: a stage state the rotor could not solve or at the singularity
@@ -87,16 +98,16 @@ def rk4_steps(pv, with_rotor, state, u, wind, h, n, max_turn, failed):
     k1, k2, k3, k4, new = np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES), np.empty(N_STATES)
     for step in range(n):
         failed[:] = state
-        status = _stage(pv, with_rotor, state, u, wind, k1)
+        status = _stage(pv, with_rotor, state, u, wind, ground, k1)
         if status == OK:
             _advance(state, 0.5 * h, k1, failed)
-            status = _stage(pv, with_rotor, failed, u, wind, k2)
+            status = _stage(pv, with_rotor, failed, u, wind, ground, k2)
         if status == OK:
             _advance(state, 0.5 * h, k2, failed)
-            status = _stage(pv, with_rotor, failed, u, wind, k3)
+            status = _stage(pv, with_rotor, failed, u, wind, ground, k3)
         if status == OK:
             _advance(state, h, k3, failed)
-            status = _stage(pv, with_rotor, failed, u, wind, k4)
+            status = _stage(pv, with_rotor, failed, u, wind, ground, k4)
         if status != OK:
             return status, step
         finite = True
@@ -114,12 +125,39 @@ def rk4_steps(pv, with_rotor, state, u, wind, h, n, max_turn, failed):
     return OK, n
 
 
+@inline_kernel
+def lowest_skid_point(state, ends, radius):
+    """The NED z [m] of the lowest point of the skids (capsules between `ends`, FRD (n, 3) from the
+    COG, of `radius`) at `state`: the lowest of the end spheres, whose lowest point is `radius` below
+    its centre."""
+    sf, cf, st, ct = math.sin(state[PHI]), math.cos(state[PHI]), math.sin(state[THETA]), math.cos(state[THETA])
+    lowest = -math.inf
+    for i in range(ends.shape[0]):
+        lowest = max(lowest, -st * ends[i, 0] + sf * ct * ends[i, 1] + cf * ct * ends[i, 2])  # row 3 of R_sb (4.8)
+    return state[Z] + lowest + radius
+
+
+@kernel
+def rk4_steps_over_ground(pv, with_rotor, state, u, wind, ground, ends, radius, h, n, max_turn, failed):
+    """`rk4_steps` over a ground at NED z `ground`, stopping with GROUNDED after the first step at
+    whose end the skids' lowest point (`lowest_skid_point`) is at or below it. Returns (status,
+    steps done); the state is that step's."""
+    for step in range(n):
+        status, _ = rk4_steps(pv, with_rotor, state, u, wind, ground, h, 1, max_turn, failed)
+        if status != OK:
+            return status, step
+        if lowest_skid_point(state, ends, radius) >= ground:
+            return GROUNDED, step + 1
+    return OK, n
+
+
 class ReferenceModel:
     """The R-50 as N_STATES ordinary differential equations, integrated by classical RK4.
 
     State and inputs as in `mjheli.physics.state`. With ``rotor=False`` the rotors are removed
     (no rotor force or torque, control rotor at rest): a bare rigid body under gravity,
-    for rigid-body check cases such as NASA's tumbling brick.
+    for rigid-body check cases such as NASA's tumbling brick. Airborne only: over a ground
+    (`set_ground`) a step raises `GroundError` when a skid reaches it.
     """
 
     name = "reference"
@@ -131,6 +169,7 @@ class ReferenceModel:
         self._state = np.zeros(N_STATES)
         self._failed = np.zeros(N_STATES)
         self._wind = np.zeros(WIND_SIZE)
+        self._ground: float | None = None
         self._time = 0.0
 
     @property
@@ -156,12 +195,31 @@ class ReferenceModel:
         """Fly the following steps in `wind` (`mjheli.physics.state.WIND_NAMES`), held until set again."""
         self._wind = checked_wind(wind)
 
+    @property
+    def ground(self) -> float | None:
+        """The ground's NED height [m] (positive down), or None: no ground."""
+        return self._ground
+
+    def set_ground(self, z) -> None:
+        """Fly over a ground at NED height `z` [m] (positive down: 10.0 is 10 m below the start), or
+        with None in free air (the default). Held across `reset` until set again.
+
+        The reference model has no contact model (docs/model.md 18.3): the rotor feels the ground
+        where the parameter file turns the ground effect on, and `step` raises `GroundError` at the
+        end of the first physics step in which the skids' lowest point (the capsules of
+        models/r50.xml, `mjheli.plants.ground.SKID_ENDS`) is at or below the ground.
+        """
+        self._ground = checked_ground(z)
+
+    def _ground_z(self) -> float:
+        return math.inf if self._ground is None else self._ground
+
     def derivatives(self, state, inputs) -> np.ndarray:
-        """The time derivative of `state` under constant `inputs`, in the plant's wind."""
+        """The time derivative of `state` under constant `inputs`, in the plant's wind and over its ground."""
         state, inputs = checked_state(state), checked_inputs(inputs)
         check_euler_angles(float(state[THETA]))
         out = np.empty(N_STATES)
-        if not derivatives_into(self.params.vector, self.rotor, state, inputs, self._wind, out):
+        if not derivatives_into(self.params.vector, self.rotor, state, inputs, self._wind, self._ground_z(), out):
             raise RotorConvergenceError(f"thrust/inflow/flapping did not converge at state {state.tolist()}, inputs {inputs.tolist()}")
         return out
 
@@ -172,13 +230,18 @@ class ReferenceModel:
         naming the time and the worst entry if the solution leaves the finite numbers, and
         `EulerSingularityError` when a step would turn the Euler angles by more than
         `MAX_EULER_TURN_PER_STEP` beyond the body's rotation (too close to theta = +-pi/2 for
-        its rate); the model then keeps the last good state.
+        its rate); the model then keeps the last good state. Over a ground, raises `GroundError`
+        (its time and descent speed) at the end of the step in which a skid reaches it, and keeps
+        that state.
         """
         u = checked_inputs(inputs, self.params.input_limits)
         count = checked_step_count(n)
-        h = self.timestep
-        status, done = rk4_steps(self.params.vector, self.rotor, self._state, u, self._wind, h, count, MAX_EULER_TURN_PER_STEP,
-                                 self._failed)
+        h, pv = self.timestep, self.params.vector
+        if self._ground is None:
+            status, done = rk4_steps(pv, self.rotor, self._state, u, self._wind, math.inf, h, count, MAX_EULER_TURN_PER_STEP, self._failed)
+        else:
+            status, done = rk4_steps_over_ground(pv, self.rotor, self._state, u, self._wind, self._ground, SKID_ENDS, SKID_RADIUS, h,
+                                                 count, MAX_EULER_TURN_PER_STEP, self._failed)
         for _ in range(done):
             self._time += h
         if status != OK:
@@ -197,6 +260,15 @@ class ReferenceModel:
 
     def _raise(self, status: int) -> None:
         h, failed = self.timestep, self._failed
+        if status == GROUNDED:
+            speed = float(np.dot(body_to_earth(*self._state[6:9])[6:9], self._state[3:6]))  # NED z velocity (4.8)
+            lowest = lowest_skid_point(self._state, SKID_ENDS, SKID_RADIUS)
+            raise GroundError(
+                f"the reference model's skids reached the ground (NED z = {self._ground:g} m) at t = {self._time:.4f} s, "
+                f"descending at {speed:.3g} m/s (lowest skid point z = {lowest:.4f} m): it models no contact; "
+                "fly landings on the MuJoCo plant",
+                time=self._time, speed=speed,
+            )
         if status == ROTOR_DID_NOT_CONVERGE:
             cause = "the rotor model met an impossible state within the step"
             raise divergence(self.name, self._time, self._state, cause=cause, detail=f"stage state {failed.tolist()}")

@@ -37,6 +37,10 @@ class Plant(Protocol):
 
     def set_wind(self, wind) -> None: ...  # the air's motion for the next steps (mjheli.physics.state.WIND_NAMES)
 
+    # the ground's NED height [m, positive down] or None (free air, the default), held across resets:
+    # the MuJoCo plant lands on it, the reference model stops there with GroundError (mjheli.plants.ground)
+    def set_ground(self, z) -> None: ...
+
     def step(self, inputs, n: int = 1) -> np.ndarray: ...  # n steps with inputs held; the new state
 
 
