@@ -71,21 +71,32 @@ def test_without_ground_or_far_above_it_the_mujoco_flight_is_unchanged_to_the_bi
         assert np.array_equal(runs[0], runs[1]), kind.name
 
 
-def test_the_helicopter_rests_on_its_skids_at_their_deflection():
+SIGNED = R50.replace(inflow="signed")  # the report's aircraft with the induced velocity along the thrust (section 18.5)
+
+
+@pytest.mark.parametrize("params, largest_speed, largest_rate", [(SIGNED, 1e-3, 1e-6), (R50, 5e-3, 1e-4)],
+                         ids=["signed-inflow", "report-inflow"])
+def test_the_helicopter_rests_on_its_skids_at_their_deflection(params, largest_speed, largest_rate):
     """Flat pitch (u_col = 0, its lower limit), rotor running: the thrust at rest is 0 (the report's
-    blades have no twist), so the skids carry the whole weight m g. After 2 s it is still: speeds
-    below 1 mm/s (the only force besides the weight, the tail rotor's 8 mN, creeps it sideways at
-    F / (4 c) = 3.7 um/s) and rates below 1e-6 rad/s; each of the four contacts is pressed in by
-    SKID_DEFLECTION: the impedance is constant (solimp dmin = dmax), so the spring is linear and
-    the deflection is m g / (4 k) exactly, up to the side force's roll moment (0.5 um)."""
-    plant = MujocoPlant()
+    blades have no twist), so the skids carry the whole weight m g. With the signed inflow it is
+    still after 2 s: every speed below 1 mm/s (the only force besides the weight, the tail rotor's
+    8 mN, creeps it sideways at F / (4 c) = 3.7 um/s), rates below 1e-6 rad/s. The report's (6.2)
+    keeps v_i >= 0 when the skids' micro-motion makes w_b just negative, and its reversed-thrust
+    root (docs/model.md 18.5) jostles the resting aircraft: it is not still, measured 3.0 mm/s up and
+    down, a few mm, and 5.5e-5 rad/s; bounded here. Each of the four contacts is pressed in by SKID_DEFLECTION: the impedance is constant
+    (solimp dmin = dmax), so the spring is linear and the deflection is m g / (4 k) exactly, up to the
+    side force's roll moment (0.5 um)."""
+    plant = MujocoPlant(params)
     plant.set_ground(GROUND)
     plant.reset(resting())
-    plant.step(ZERO, 2000)
+    settled = plant.step(ZERO, 2000)
     assert plant.on_ground
     for _ in range(30):
         state = plant.step(ZERO, 100)
-        assert np.all(np.abs(state[VELOCITY]) < 1e-3) and np.all(np.abs(state[RATES]) < 1e-6)
+        assert np.all(np.abs(state[VELOCITY]) < largest_speed) and np.all(np.abs(state[RATES]) < largest_rate)
+    assert abs(state[Z] - settled[Z]) < 5.0 * largest_speed  # within 5 mm on the report's inflow
+    if params is R50:
+        return  # jostled: its contacts' depths and forces vary from step to step
     contacts = plant.contacts()
     assert sorted(c.part for c in contacts) == ["skid_left", "skid_left", "skid_right", "skid_right"]
     np.testing.assert_allclose([c.depth for c in contacts], SKID_DEFLECTION, rtol=0, atol=1e-6)

@@ -118,7 +118,8 @@ def test_readme_tables_rewrites_only_the_marked_block(tmp_path, capsys):
     copy.write_text(original)
     tables.main(["--readme", str(copy), "--cases", "10", "--duration", "1"])
     table = capsys.readouterr().out.strip()
-    assert table.splitlines()[0] == "| case | initial offset | derived | paper | governed | pid | ppo | report |"  # designs, then controllers
+    # the designs, then the controllers
+    assert table.splitlines()[0] == "| case | initial offset | derived | paper | governed | pid | ppo | report |"
     assert len(table.splitlines()) == 3 and table.splitlines()[2].startswith("| 10 | u = v = w = 0.2 m/s, ")
     assert table.splitlines()[2].endswith(" | 10 s |")
     rewritten = copy.read_text()

@@ -91,6 +91,7 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     "tail_rotor": ("ideal", "blade-element"),  # the report's ideal anti-torque, or section 15.4
     "control_rotor": ("second-order", "first-order"),  # the flybar of section 10, or Figure 7.4's (section 10.1)
     "ground_effect": ("none", "cheeseman-bennett"),  # free air, or the ground's image rotor (section 18.4)
+    "inflow": ("report", "signed"),  # (6.2) as printed, v_i >= 0 at any thrust; or v_i along the thrust (section 18.5)
 }
 # Fields that may be left out, and what leaving them out means: None is "not used" (the report's
 # flybar Lock number, no tail-rotor blades, no gyro filter), zero is an absent spring, area or arm.
@@ -154,6 +155,7 @@ class Params:
     tail_rotor: str = "ideal"
     control_rotor: str = "second-order"
     ground_effect: str = "none"
+    inflow: str = "report"
     K_beta: float = 0.0  # N m/rad, hub stiffness as a moment per rad of tip-path-plane tilt
     a_CR: float | None = None  # 1/rad, flybar paddles (all three or none: the report's scaled Lock number)
     c_CR: float | None = None  # m
@@ -260,6 +262,11 @@ class Params:
         return float(self.ground_effect == "cheeseman-bennett")
 
     @property
+    def signed_inflow_code(self) -> float:
+        """1.0 where the main rotor's induced velocity takes the sign of its thrust (docs/model.md 18.5), else 0.0."""
+        return float(self.inflow == "signed")
+
+    @property
     def blade_element_tail_rotor(self) -> bool:
         return self.tail_rotor == "blade-element"
 
@@ -326,7 +333,7 @@ class Params:
         # reciprocals, so that the kernels multiply where they would divide on every stage
         values += [1.0 / self.Omega, 1.0 / (self.Omega * self.R), 1.0 / (2.0 * self.rho * self.A), 1.0 / self.l_t,
                    1.0 / self.m, 1.0 / self.I_xx, 1.0 / self.I_yy, 1.0 / self.I_zz]
-        vector = np.array([*values, *self.option_codes, self.ground_effect_code], dtype=np.float64)
+        vector = np.array([*values, *self.option_codes, self.ground_effect_code, self.signed_inflow_code], dtype=np.float64)
         vector.flags.writeable = False
         return vector
 
@@ -369,7 +376,7 @@ def _number(value: float | None) -> float:
 _RECIPROCALS = ("inv_Omega", "inv_tip_speed", "inv_two_rho_A", "inv_l_t", "inv_m", "inv_I_xx", "inv_I_yy", "inv_I_zz")
 _DERIVED = ("A", "gamma_e", "thrust_constant", "flapping_time_constant", "hub_spring", "tail_thrust_constant")
 _CODES = ("first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code",
-          "ground_effect_code")
+          "ground_effect_code", "signed_inflow_code")
 VECTOR_FIELDS = (*UNITS, *_DERIVED, *_RECIPROCALS)
 PARAM_INDEX = {name: index for index, name in enumerate((*VECTOR_FIELDS, *_CODES))}
 

@@ -29,7 +29,7 @@ _INV_OMEGA, _INV_TIP_SPEED = PARAM_INDEX["inv_Omega"], PARAM_INDEX["inv_tip_spee
 _INV_TWO_RHO_A, _INV_L_T = PARAM_INDEX["inv_two_rho_A"], PARAM_INDEX["inv_l_t"]
 _RHO, _GAMMA_TAU = PARAM_INDEX["rho"], PARAM_INDEX["flapping_time_constant"]
 _HUB_SPRING, _K_BETA = PARAM_INDEX["hub_spring"], PARAM_INDEX["K_beta"]
-_GROUND_EFFECT = PARAM_INDEX["ground_effect_code"]
+_GROUND_EFFECT, _SIGNED_INFLOW = PARAM_INDEX["ground_effect_code"], PARAM_INDEX["signed_inflow_code"]
 _FIRST_ORDER, _BLADE_ELEMENT_TAIL, _AIRFRAME, _FIRST_ORDER_CR = (
     PARAM_INDEX[name] for name in (
         "first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code")
@@ -192,16 +192,17 @@ def _inflow_map(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r, theta_0, v_i,
 def solve_inflow(pv, u, v, w_r0, dw_r, theta_0, ground):
     """`rotor_inflow` of the main rotor: (T, v_i, converged); `ground` as in `_inflow_map`.
 
-    Near flat pitch (on the ground, or in a steep descent or climb) (6.2), which takes v_i >= 0, has
-    a second family of roots with the thrust reversed: the unbounded search landed there (at flat
-    pitch in hover or a slow climb T = -423 N for the R-50, v_i = 4.7 m/s). So, as for the tail rotor,
-    where the blades' inflow at v_i = 0 asks for negative thrust the rotor is solved mirrored (T and
-    v_i change sign with the inflow and the pitch), and where the search still ends at T < 0 it is
-    repeated in the bracket that ends at zero thrust. A solution the unbounded search finds with
-    T >= 0 and a positive blade inflow is unchanged, to the bit.
+    (6.2) takes v_i >= 0 at either sign of the thrust, so near flat pitch it has a second root
+    with the thrust reversed (at flat pitch in hover or a slow climb T = -423 N for the R-50,
+    v_i = 4.7 m/s), where the unbounded search may land although the blades' inflow asks for
+    positive thrust: there the search is repeated in the bracket that ends at zero thrust. Where the blades'
+    inflow at v_i = 0 asks for negative thrust, the report's (6.2) keeps v_i >= 0, and with
+    `inflow = "signed"` the rotor is solved mirrored instead, as the tail rotor is (T and v_i change
+    sign with the inflow and the pitch: momentum theory's induced velocity is along the thrust),
+    docs/model.md 18.5. A solution with T >= 0 and a positive blade inflow is unchanged, to the bit.
     """
     k_thrust, inv_two_rho_a, omega, radius = pv[_THRUST_CONSTANT], pv[_INV_TWO_RHO_A], pv[_OMEGA], pv[_R]
-    side = 1.0 if w_r0 + (2.0 / 3.0) * omega * radius * theta_0 >= 0.0 else -1.0
+    side = -1.0 if pv[_SIGNED_INFLOW] != 0.0 and w_r0 + (2.0 / 3.0) * omega * radius * theta_0 < 0.0 else 1.0
     w_r0, theta_0 = side * w_r0, side * theta_0  # w_r = w_r0 + dw_r v_i keeps its dw_r when both change sign
     thrust, v_i, converged = rotor_inflow(k_thrust, inv_two_rho_a, omega, radius, u, v, w_r0, dw_r, theta_0, math.inf, ground)
     if thrust < 0.0 and dw_r < 1.0:
