@@ -37,6 +37,8 @@ from mjheli.control.controllers import make_controller
 from mjheli.control.design import DESIGNS
 from mjheli.control.guidance import LIMIT_UNITS, MAP_SIZE, Guidance, GuidanceLimits, Waypoints, checked_heading, path_error, path_progress
 from mjheli.control.interface import checked_controller
+from mjheli.control.mission_file import load_mission
+from mjheli.control.phases import SKID_DEPTH, FlightPlan, Landing, TakeOff, planned_duration, resting_state
 from mjheli.control.trim import trim
 from mjheli.errors import ConditionsWarning, InputError, MjheliError, ParameterError, RecordingError, TrimError, ViewerError
 from mjheli.flights.flight import (
@@ -51,9 +53,10 @@ from mjheli.flights.flight import (
     saturation_share,
     time_to_hover,
 )
-from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.flights.mission import check_above_ground, controller_for, fly_mission
 from mjheli.flights.scenario_table import format_table, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
+from mjheli.flights.touchdown import touchdown
 from mjheli.physics.compiled import compile_notice
 from mjheli.physics.params import R50, Params, load_params
 from mjheli.physics.state import POSITION, STATE_NAMES
@@ -361,6 +364,17 @@ def _parser() -> argparse.ArgumentParser:
                       "--square, within +-2 pi (default: the heading at the start)")
     real.add_argument("--turn-at", type=_number, default=None, metavar="S",
                       help="time [s] at which the turn to --heading begins, before the flight ends (default 0)")
+    ground = fly.add_argument_group(
+        "take-off and landing", "from rest on the skids on the ground --height below z = 0, and back onto it "
+        "(mjheli.control.phases; the MuJoCo plant)")
+    ground.add_argument("--takeoff", type=_positive, default=None, metavar="HEIGHT",
+                        help="start resting on the ground, lift off and climb to HEIGHT m (the skids over the ground) "
+                        "before --hold, --waypoints or --square (a square then starts at the top of the climb)")
+    ground.add_argument("--land", action="store_true",
+                        help="after the path (or the climb), land below where the flight started")
+    ground.add_argument("--mission", type=Path, default=None, metavar="FILE.toml",
+                        help="fly a mission file (models/missions/*.toml: take-off, path, hold, land) instead of --takeoff, "
+                        "--land, --hold, --waypoints and --square")
     limits = GuidanceLimits()
     real.add_argument("--limit", type=_limit, action=_NamedValues, metavar="NAME=VALUE",
                       help="a limit of the reference motion along the path, repeatable: "
@@ -470,9 +484,10 @@ def _fly(args: argparse.Namespace) -> int:
     if args.headless and (args.spawn or args.connect is not None or args.save is not None):
         args.parser.error("--headless records nothing; it cannot be combined with --save, --spawn or --connect")
     try:  # the arguments that only mean something together, checked before anything flies or is written
-        waypoints = _waypoints(args)
+        plan = _plan(args)
+        waypoints = _waypoints(args) if plan is None else plan.waypoints
         conditions = _conditions(args)
-        duration = _fly_duration(args, waypoints)
+        duration = _fly_duration(args, waypoints) if plan is None else _plan_duration(args, plan)
         if waypoints is not None and waypoints.turn_time >= duration:
             raise InputError(f"argument --turn-at: the turn at t = {waypoints.turn_time:g} s begins after the flight's "
                              f"{duration:g} s: turn earlier, or fly longer (--duration)")
@@ -489,17 +504,24 @@ def _fly(args: argparse.Namespace) -> int:
             return 2
     if args.offset:
         offsets, scenario, label = dict(args.offset), None, ", ".join(f"{k} = {v:g}" for k, v in args.offset)
-    elif waypoints is not None and args.case is None:  # a position task starts from hover
+    elif (waypoints is not None or plan is not None) and args.case is None:  # a position task starts from hover
         offsets, scenario, label = {}, None, "hover start"
     else:
         scenario = SCENARIOS[args.case or DEFAULT_CASE]
         offsets, label = scenario.offsets, f"case {scenario.case}: {scenario.description}"
     params = args.params
     start = initial_state(offsets, params)
+    if plan is not None and plan.takeoff is not None:
+        start, label = resting_state(args.height), f"resting on the ground {args.height:g} m below z = 0"
+    if conditions is not None or args.sensors is not None or waypoints is not None or plan is not None:
+        try:  # a flight in real conditions has a ground
+            check_above_ground(start, args.height)
+        except InputError as error:
+            args.parser.error(f"argument --height or --offset: {error}")
     case = scenario.case if scenario is not None else None
     try:
         plant = make_plant(FLIGHT_PLANT, params)
-        if conditions is None and args.sensors is None and waypoints is None:
+        if conditions is None and args.sensors is None and waypoints is None and plan is None:
             trajectory = fly(plant, own or HoverController(design, params), start, duration=duration, scenario=case)
         else:
             sensors = args.sensors or SensorSpec()
@@ -508,7 +530,8 @@ def _fly(args: argparse.Namespace) -> int:
                 warnings.showwarning = _one_line(warnings.showwarning, ConditionsWarning, "fly")
                 trajectory = fly_mission(plant, own or controller_for(design, params, sensors), start, duration,
                                          conditions=conditions or Conditions(height=args.height), sensors=sensors,
-                                         sensor_seed=args.sensor_seed, waypoints=waypoints, scenario=case)
+                                         sensor_seed=args.sensor_seed, waypoints=None if plan is not None else waypoints,
+                                         plan=plan, scenario=case)
     except MjheliError as error:
         print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
         if target is not None:
@@ -538,6 +561,8 @@ def _fly(args: argparse.Namespace) -> int:
     lines.append("  samples saturated: " + ", ".join(f"{name} {format_share(share)}" for name, share in saturated.items()))
     if trajectory.mission is not None:
         lines.extend(mission_lines(trajectory, args))
+    if plan is not None:
+        lines.extend(touchdown_lines(trajectory))
     _print("\n".join(lines))  # before the file and any viewer, so that neither can keep it back
     if target is None:
         return 0
@@ -569,10 +594,10 @@ def _controller(args: argparse.Namespace):
         args.parser.error(f"argument --controller: {error}")
 
 
-def _waypoints(args: argparse.Namespace) -> Waypoints | None:
+def _waypoints(args: argparse.Namespace, square_start=(0.0, 0.0, 0.0)) -> Waypoints | None:
     """The position task of `mjheli fly`: --hold, --waypoints or --square (points relative to the
-    start, which is at the origin), flown at --speed and --limit, turning to --heading; an error
-    names the option."""
+    origin, where the flight starts unless it takes off; a square from `square_start`), flown at
+    --speed and --limit, turning to --heading; an error names the option."""
     if args.hold is None and args.waypoints is None and args.square is None:
         for option, value, what in (("--speed", args.speed, "the speed along a path"), ("--heading", args.heading, "the heading to hold"),
                                     ("--turn-at", args.turn_at, "the time of the turn"),
@@ -601,10 +626,51 @@ def _waypoints(args: argparse.Namespace) -> Waypoints | None:
             return Waypoints.hold(args.hold, **options)
         if args.waypoints is not None:
             return Waypoints(args.waypoints, **options)
-        return Waypoints.square(args.square, (0.0, 0.0, 0.0), **options)
+        return Waypoints.square(args.square, square_start, **options)
     except InputError as error:
         option = "--hold" if args.hold is not None else "--waypoints" if args.waypoints is not None else "--square"
         raise InputError(f"argument {option}: {error}") from None
+
+
+def _plan(args: argparse.Namespace) -> FlightPlan | None:
+    """The take-off and landing of `mjheli fly`: --mission's file, or --takeoff and --land around
+    --hold, --waypoints or --square; None without them. An error names the option."""
+    if args.mission is not None:
+        given = [option for option, value in (("--takeoff", args.takeoff), ("--land", args.land or None), ("--hold", args.hold),
+                                              ("--waypoints", args.waypoints), ("--square", args.square)) if value is not None]
+        if given:
+            raise InputError(f"argument --mission: the file holds the whole flight; leave out {', '.join(given)}")
+        try:
+            return _checked_plan(args, load_mission(args.mission, args.height))
+        except InputError as error:
+            raise InputError(f"argument --mission: {error}") from None
+    if args.takeoff is None and not args.land:
+        return None
+    try:
+        takeoff = None if args.takeoff is None else TakeOff(args.takeoff)
+    except InputError as error:
+        raise InputError(f"argument --takeoff: {error}") from None
+    waypoints = _waypoints(args, (0.0, 0.0, args.height - args.takeoff - SKID_DEPTH) if takeoff else (0.0, 0.0, 0.0))
+    return _checked_plan(args, FlightPlan(takeoff, waypoints, 0.0, Landing() if args.land else None))
+
+
+def _checked_plan(args: argparse.Namespace, plan: FlightPlan) -> FlightPlan:
+    """A plan whose start fits the other options: a take-off starts on the ground, not from --case or --offset."""
+    if plan.takeoff is not None and (args.case is not None or args.offset):
+        raise InputError(f"argument {'--case' if args.case is not None else '--offset'}: a take-off starts resting on the ground")
+    return plan
+
+
+def _plan_duration(args: argparse.Namespace, plan: FlightPlan) -> float:
+    """--duration, or what the plan takes at most (`planned_duration`) in whole seconds."""
+    if args.duration is not None:
+        return args.duration
+    start = resting_state(args.height) if plan.takeoff is not None else trim(args.params).state
+    limits = args.params.input_limits
+    seconds = planned_duration(plan, start[POSITION], 0.0, args.height, tuple(limits[2]))
+    if not seconds <= MAX_DURATION:
+        raise InputError(f"the mission takes {seconds:.6g} s, more than the {MAX_DURATION:g} s of a flight; shorten it")
+    return float(math.ceil(seconds))
 
 
 def _fly_duration(args: argparse.Namespace, waypoints: Waypoints | None) -> float:
@@ -660,6 +726,26 @@ def mission_lines(trajectory, args: argparse.Namespace) -> list[str]:
         what = "hold error" if len(mission.waypoints) == 1 else "cross-track error"
         lines.append(f"  {what}: 95th percentile {np.percentile(error, 95):.2f} m, largest {error.max():.2f} m "
                      f"(horizontal, true position)")
+    return lines
+
+
+def touchdown_lines(trajectory) -> list[str]:
+    """The summary lines of a take-off and a landing (`mjheli.flights.touchdown`)."""
+    figures = touchdown(trajectory)
+    lines = []
+    if trajectory.mission.plan.takeoff is not None:
+        lift = "none" if math.isnan(figures.liftoff_time) else f"at t = {figures.liftoff_time:.2f} s"
+        lines.append(f"  lift-off: {lift}")
+    if trajectory.mission.plan.landing is not None:
+        if math.isnan(figures.touchdown_time):
+            lines.append("  touchdown: none within the flight (fly longer: --duration)")
+        else:
+            lines.append(f"  touchdown: at t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.2f} m/s down, "
+                         f"{figures.horizontal_speed:.2f} m/s horizontal, {figures.position_error:.2f} m from the landing point; "
+                         f"bounce {100 * figures.bounce:.1f} cm")
+    if not math.isnan(figures.ground_roll):
+        lines.append(f"  on the ground: largest roll {math.degrees(figures.ground_roll):.2f} deg, "
+                     f"largest pitch {math.degrees(figures.ground_pitch):.2f} deg")
     return lines
 
 

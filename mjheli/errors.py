@@ -44,8 +44,9 @@ class EulerSingularityError(MjheliError, ValueError):
 
 
 class GroundError(MjheliError):
-    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above,
-    or the reference model's skids reached the ground it was given (`set_ground`; it models no contact).
+    """A flight in real conditions (mjheli.flights.mission) came down to the ground it starts above
+    outside a take-off or a landing, or tipped over onto its fuselage, or the reference model's
+    skids reached the ground it was given (`set_ground`; it models no contact).
 
     `time` [s] is the sample at which it was at or below the ground and `speed` its descent speed
     then [m/s, NED z velocity, positive down]: the impact speed.

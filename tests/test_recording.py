@@ -200,6 +200,7 @@ def _hold(trajectory: Trajectory, wind: float) -> Trajectory:
         gps_velocity=np.zeros((n, 3)), gyro=trajectory.state[:, 9:12], accel=np.zeros((n, 3)), heading=trajectory.state[:, 8],
         asked_velocity=np.zeros((n, 3)), target=np.tile(point, (n, 1)), servo=trajectory.applied, waypoints=point[None, :],
         navigation=None, navigation_covariance=None, sensor_errors=np.zeros((n, 10)), sensors="ideal", conditions=None,
+        height_over_ground=np.full(n, 10.0), skid_force=np.zeros(n), ground_effect=np.ones(n), phase=None,
     )
     return dataclasses.replace(trajectory, mission=mission)
 

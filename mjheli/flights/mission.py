@@ -16,6 +16,12 @@ sample it
    flown plus Dryden gusts for the height and airspeed flown, held over the sample), which both plants
    take through `set_wind`.
 
+It flies over the ground, `Conditions.height` below z = 0 (`set_ground`): a skid that reaches it ends
+the flight with `GroundError` (the MuJoCo plant's contacts, the reference model's own check),
+except in a take-off or a landing (a `mjheli.control.phases.FlightPlan`, MuJoCo only), whose
+phases override the collective on the ground and are recorded per sample with the height over
+the ground, the skids' load and the ground effect (`mjheli.flights.trajectory.Mission`).
+
 With `Conditions()`, ideal sensors and no waypoints it flies exactly what `fly` flies.
 """
 
@@ -34,6 +40,7 @@ from mjheli.control.design import ControllerDesign, make_design, with_noise
 from mjheli.control.guidance import Guidance, Waypoints
 from mjheli.control.interface import OBSERVATION_NAMES, checked_controller, command_of, controller_name
 from mjheli.control.navigation import NavigationFilter
+from mjheli.control.phases import FlightPlan, Phases, skid_height
 from mjheli.control.trim import trim
 from mjheli.errors import ConditionsWarning, GroundError, InputError
 from mjheli.flights.closed_loop import MEASURED
@@ -42,10 +49,13 @@ from mjheli.flights.trajectory import Mission, Trajectory
 from mjheli.physics.frames import body_to_earth, rotate, transposed
 from mjheli.physics.helicopter import air_relative, rotor_step
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import EULER, MEASUREMENT_NAMES, N_STATES, POSITION, RATES, ROTOR_STATES, VELOCITY, WIND_SIZE
+from mjheli.physics.rotor import ground_effect, hub_height
+from mjheli.physics.state import EULER, MEASUREMENT_NAMES, N_STATES, POSITION, RATES, ROTOR_STATES, U_COL, VELOCITY, WIND_SIZE
+from mjheli.plants.ground import SKID_DEFLECTION
 from mjheli.plants.registry import Plant
 
 IDEAL = SensorSpec()
+START_TOLERANCE = 0.001  # m: how far a resting start may sit from the skids' static deflection
 # The predictor's process noise with real sensors: what a gust can do within one 20 ms sample, an
 # acceleration of 1 m/s^2 on each velocity and 2 rad/s^2 on each rate, a little on the rotor states,
 # and on the attitude the tilt the hover model does not explain (the wind's drag alone asks 2.2 deg
@@ -125,17 +135,70 @@ def _check_own(controller, waypoints: Waypoints | None) -> None:
                          "built-in designs' position loop")
 
 
+GROUND_PHASES = ("ground", "climb", "descend", "down")  # where a skid on the ground is a take-off's or a landing's, not a crash
+# How close to the ground the skids' lowest point must come [m] before the loop asks the plant for
+# its contacts: a flight that stays higher never runs the contact query (an mj_forward), so it
+# steps exactly as without it; a tilt that brings the fuselage down brings the skids there first.
+CONTACT_RANGE = 0.1
+
+
+def _skid_contacts(plant: Plant, over_ground: float) -> list:
+    """The skids' contacts with the ground (`mjheli.plants.ground.GroundContact`), read where the plant
+    has them and the skids are near; a fuselage on the ground is a tip-over, which ends the flight."""
+    if over_ground > CONTACT_RANGE or not hasattr(plant, "contacts"):
+        return []
+    contacts = plant.contacts()
+    if any(not contact.part.startswith("skid") for contact in contacts):
+        speed = descent_speed(plant.state)
+        raise GroundError(f"the {plant.name} helicopter tipped over: its fuselage touched the ground at t = {plant.time:.2f} s",
+                          time=plant.time, speed=speed)
+    return list(contacts)
+
+
+def check_above_ground(start: np.ndarray, ground: float) -> float:
+    """How far the skids of `start` (a state) are pressed into a ground at NED z `ground` [m, negative
+    above it]; InputError beyond their static deflection: the ground must lie below the start."""
+    depth = -skid_height(ground, start[POSITION], *start[EULER][:2])
+    if depth > SKID_DEFLECTION + START_TOLERANCE:
+        raise InputError(f"the flight starts with its skids {depth:.3g} m below the ground ({ground:g} m below z = 0): the ground "
+                         f"must lie below the start (resting on the skids presses them in by {SKID_DEFLECTION:g} m)")
+    return depth
+
+
+def _check_start(plant: Plant, start: np.ndarray, ground: float, plan: FlightPlan | None, builtin: bool) -> None:
+    """A start above the ground (`check_above_ground`), and for a take-off or a landing a plant that
+    models the skids' contact and a built-in design (the phases fly its inputs)."""
+    depth = check_above_ground(start, ground)
+    if plan is None:
+        return
+    if not hasattr(plant, "contacts"):
+        raise InputError(f"the {plant.name} plant models no ground contact: fly take-offs and landings on the mujoco plant")
+    if not builtin:
+        raise InputError("take-offs and landings fly the built-in designs (the phases override their collective on the ground)")
+    if plan.takeoff is not None and depth < -START_TOLERANCE:
+        raise InputError(f"a take-off starts resting on the skids, but they are {-depth:.3g} m above the ground: start from "
+                         "mjheli.control.phases.resting_state")
+
+
 def fly_mission(
     plant: Plant, controller, initial_state, duration: float = 30.0, *,
     conditions: Conditions = STILL, sensors: SensorSpec = IDEAL, sensor_seed: int = 0,
-    waypoints: Waypoints | None = None, scenario: int | None = None,
+    waypoints: Waypoints | None = None, plan: FlightPlan | None = None, scenario: int | None = None,
 ) -> Trajectory:
-    """Closed-loop flight in `conditions` with `sensors`, optionally guided through `waypoints`;
+    """Closed-loop flight in `conditions` with `sensors`, optionally guided through `waypoints` or
+    flown by a `plan` (take-off, path, hold, landing; it starts from `mjheli.control.phases.resting_state`
+    for a take-off);
     rows at t = 0, 20 ms, ..., duration, with a `Mission` record of the wind, the sensors, the
     servos and the path. Plant errors propagate as in `fly`. Any other `mjheli.control.interface.
     Controller` is given the observation (OBSERVATION_NAMES) from the truth with ideal sensors and
     from the navigation filter otherwise, and its command is clipped to the limits (no waypoints)."""
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
+    if plan is not None:
+        if waypoints is not None:
+            raise InputError("a flight plan carries its own waypoints: give them in the FlightPlan, not besides it")
+        waypoints = plan.waypoints
+        if not plan.on_ground:
+            plan = None  # a path alone: the position loop as without a plan
     n_steps = steps_per_sample(plant)
     params = plant.params
     builtin = isinstance(controller, HoverController)
@@ -152,21 +215,30 @@ def fly_mission(
     limits = controller.spec.input_limits if builtin else params.input_limits
     resting = controller.spec.model.operating_inputs if builtin else trim(params).inputs
     servos = None if conditions.servos is None else ServoBank(conditions.servos, limits, resting)
+    plant.set_ground(conditions.height)
     start = plant.state
-    guidance = None if waypoints is None else Guidance(waypoints, start[POSITION], start[EULER][2])
+    _check_start(plant, start, conditions.height, plan, builtin)
+    guidance = None if waypoints is None or plan is not None else Guidance(waypoints, start[POSITION], start[EULER][2])
+    phases = None if plan is None else Phases(plan, start[POSITION], start[EULER][2], conditions.height,
+                                              tuple(limits[U_COL]))
+    flown_last = np.array(resting, dtype=float)  # the inputs of the last sample, which the ground phases hold
     rows = {name: [] for name in ("state", "commanded", "applied", "estimate", "measurement", "air", "gps_position",
                                    "gps_velocity", "gyro", "accel", "heading", "asked", "target", "servo", "navigation",
-                                   "navigation_covariance", "sensor_errors")}
+                                   "navigation_covariance", "sensor_errors", "height_over_ground", "skid_force", "ground_effect")}
+    phase_names: list[str] = []
     flown = np.array(resting, dtype=float)
     previous = start  # the state at the last sample, for the IMU's reading over the interval since
     for row in range(n_rows):
         state = plant.state
-        if state[POSITION][2] >= conditions.height:
+        phi, theta, psi = state[EULER]
+        over_ground = skid_height(conditions.height, state[POSITION], phi, theta)
+        skids = _skid_contacts(plant, over_ground)
+        touching = bool(skids)
+        if touching and (phases is None or phases.phase not in GROUND_PHASES):
             speed = descent_speed(state)
             raise GroundError(f"the {plant.name} flight reached the ground ({conditions.height:g} m below the start) at "
-                              f"t = {row * SAMPLE_TIME:.2f} s, descending at {speed:.2f} m/s: the plants fly in free air, "
+                              f"t = {row * SAMPLE_TIME:.2f} s, descending at {speed:.2f} m/s, outside a take-off or a landing, "
                               "so the flight ends there", time=row * SAMPLE_TIME, speed=speed)
-        phi, theta, psi = state[EULER]
         velocity_ned = np.array(rotate(body_to_earth(phi, theta, psi), *state[VELOCITY]))
         height = conditions.height - float(state[POSITION][2])
         airspeed = float(np.linalg.norm(velocity_ned - conditions.wind.at(height)))  # over the steady wind there
@@ -191,15 +263,27 @@ def fly_mission(
             observation = np.r_[position, navigation.velocity_body(), attitude, navigation.rates]
             navigated, covariance = navigation.nominal, navigation.covariance
         fed = measurement.copy()
-        asked, target, feedforward = np.zeros(3), np.full(3, np.nan), None
-        if guidance is not None:
+        asked, target, feedforward, reference, collective = np.zeros(3), np.full(3, np.nan), None, None, None
+        if phases is not None:
+            known_velocity = velocity_ned if sensors.ideal else navigation.velocity
+            guide = phases.guide(row * SAMPLE_TIME, position, known_velocity, attitude, touching, float(flown_last[U_COL]))
+            reference, asked, collective = guide.reference, guide.asked, guide.collective
+            phase_names.append(guide.phase)
+        elif guidance is not None:
             reference = guidance.reference(row * SAMPLE_TIME)
-            asked, target = guidance.velocity(reference, position), reference.position
+            asked = guidance.velocity(reference, position)
+        if reference is not None:
+            target = reference.position
             fed[:3] -= _to_body(*attitude, asked)
             fed[6] = _wrapped(fed[6] - reference.heading)
             feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
                                 _to_body(*attitude, reference.jerk), reference.heading_acceleration]
-        if builtin:
+        if collective is not None:  # on the ground: the phases' collective, the other inputs as last flown (mjheli.control.phases)
+            controller.reset()
+            command = flown_last.copy()
+            command[U_COL] = collective
+            held, estimate = command, controller.estimate
+        elif builtin:
             command = controller.command(fed, feedforward)
             held, estimate = controller.saturate(command), controller.estimate
         else:
@@ -209,9 +293,13 @@ def fly_mission(
                             ("measurement", measurement), ("air", air), ("gps_position", reading.gps_position),
                             ("gps_velocity", reading.gps_velocity), ("gyro", reading.gyro), ("accel", reading.accel),
                             ("heading", reading.heading), ("asked", asked), ("target", target), ("servo", flown),
-                            ("navigation", navigated), ("navigation_covariance", covariance), ("sensor_errors", carried)):
+                            ("navigation", navigated), ("navigation_covariance", covariance), ("sensor_errors", carried),
+                            ("height_over_ground", over_ground), ("skid_force", sum(c.normal_force for c in skids)),
+                            ("ground_effect", 1.0 / ground_effect(params.vector, hub_height(params.vector, conditions.height,
+                                                                                            float(state[POSITION][2]), phi, theta)))):
             if value is not None:
                 rows[name].append(np.array(value, dtype=float))
+        flown_last = held
         if row == n_rows - 1:
             break
         plant.set_wind(air)
@@ -227,6 +315,8 @@ def fly_mission(
         air=arrays["air"].reshape(n_rows, WIND_SIZE), gps_position=arrays["gps_position"], gps_velocity=arrays["gps_velocity"],
         gyro=arrays["gyro"], accel=arrays["accel"], heading=arrays["heading"], asked_velocity=arrays["asked"],
         target=arrays["target"], servo=arrays["servo"], waypoints=None if waypoints is None else waypoints.points,
+        height_over_ground=arrays["height_over_ground"], skid_force=arrays["skid_force"], ground_effect=arrays["ground_effect"],
+        phase=tuple(phase_names) if phases is not None else None, plan=plan,
         navigation=None if sensors.ideal else arrays["navigation"],
         navigation_covariance=None if sensors.ideal else arrays["navigation_covariance"], sensor_errors=arrays["sensor_errors"],
         sensors=sensors.source or ("ideal" if sensors.ideal else "set in Python"), conditions=conditions,

@@ -52,3 +52,9 @@ class Mission:
     sensor_errors: np.ndarray  # (N, 10) what each reading carried: gyro bias, accelerometer bias, GPS drift (NED), compass drift
     sensors: str  # which sensors: a preset's file, "ideal", or "set in Python"
     conditions: object  # the mjheli.conditions.flight_conditions.Conditions flown in
+    # the ground, Conditions.height below z = 0 (docs/model.md section 18):
+    height_over_ground: np.ndarray  # (N,) m, the skids' lowest point over the ground (true state; negative: the skids pressed in)
+    skid_force: np.ndarray  # (N,) N, the ground's normal force on the skids, summed over their contacts (0 in the air)
+    ground_effect: np.ndarray  # (N,) the rotor's thrust in ground effect over that in free air at equal power, 1 / k of (18.4)
+    phase: tuple[str, ...] | None  # (N,) the phase of mjheli.control.phases.PHASE_NAMES flown; None without a take-off or landing
+    plan: object = None  # the mjheli.control.phases.FlightPlan flown, None without a take-off or landing

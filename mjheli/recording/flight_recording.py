@@ -487,7 +487,9 @@ def _log_pose(
     tail_force = np.array([flip_yz(0.0, o.T_TR, 0.0) for o in rotor])
     hub = np.tile(flip_yz(params.l_m, params.y_m, -params.h_m), (len(rotor), 1))
     tail_hub = np.tile(flip_yz(-params.l_t, 0.0, -params.h_t), (len(rotor), 1))
-    tilt = _tilt_from_z(main_force / np.linalg.norm(main_force, axis=1, keepdims=True))
+    length = np.linalg.norm(main_force, axis=1, keepdims=True)
+    # no thrust (flat pitch on the ground, docs/model.md 18.2): the disc drawn level
+    tilt = _tilt_from_z(np.where(length > 0.0, main_force / np.where(length > 0.0, length, 1.0), (0.0, 0.0, 1.0)))
     for entity, columns in [
         ("main_rotor", rr.Transform3D.columns(translation=hub, quaternion=tilt)),
         ("thrust", rr.Arrows3D.columns(origins=hub, vectors=main_force * thrust_scale)),
