@@ -16,7 +16,9 @@ and writes its table between `<!-- position start -->` and `<!-- position end --
 flown squares to docs/figures/square.png; with --paper it writes scripts/paper_controller.py's
 tables (about a minute) between `<!-- paper start -->` and `<!-- paper end -->`, in the README and
 in docs/model.md, and its figure to docs/figures/paper_cases.png. It always writes the shipped PPO
-policy's training record (scripts/train_ppo.py) between `<!-- ppo start -->` and `<!-- ppo end -->`.
+policy's training record (scripts/train_ppo.py) between `<!-- ppo start -->` and `<!-- ppo end -->`;
+with --landing it flies scripts/landing.py's judged take-offs and landings (about 10 min) and
+writes their table between `<!-- landing start -->` and `<!-- landing end -->`.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -51,6 +53,7 @@ FLIGHT_ID_START, FLIGHT_ID_END = "<!-- flight-id start -->", "<!-- flight-id end
 POSITION_START, POSITION_END = "<!-- position start -->", "<!-- position end -->"
 PAPER_START, PAPER_END = "<!-- paper start -->", "<!-- paper end -->"
 PPO_START, PPO_END = "<!-- ppo start -->", "<!-- ppo end -->"
+LANDING_START, LANDING_END = "<!-- landing start -->", "<!-- landing end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -192,7 +195,7 @@ def ppo_block() -> str:
 
 
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
-        campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False) -> str:
+        campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False, landing: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
     it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
     `flight_id`, the comparison with the identified R-50."""
@@ -201,6 +204,8 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         _rewrite(readme, flight_id_block(cases=cases, duration=duration), FLIGHT_ID_START, FLIGHT_ID_END)
     if position:
         _rewrite(readme, position_block(), POSITION_START, POSITION_END)
+    if landing:
+        _rewrite(readme, _script("landing").table(), LANDING_START, LANDING_END)
     if paper:
         block = paper_block()
         _rewrite(readme, block, PAPER_START, PAPER_END)
@@ -241,8 +246,11 @@ def main(argv=None) -> None:
                         help="also fly scripts/paper_controller.py's table of the paper design and its variants, with its figure")
     parser.add_argument("--campaign", type=int, default=0, metavar="N",
                         help="also fly the default campaign with N flights per design and write its table and figures")
+    parser.add_argument("--landing", action="store_true",
+                        help="also fly scripts/landing.py's judged take-offs and landings and write their table")
     args = parser.parse_args(argv)
-    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper))
+    print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper,
+              args.landing))
 
 
 if __name__ == "__main__":

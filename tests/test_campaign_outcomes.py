@@ -30,6 +30,8 @@ from mjheli.flights.batch import fly_batch
 from mjheli.flights.flight import fly, initial_state
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.state import STATE_NAMES, Z
+from mjheli.plants.ground import SKID_ENDS, SKID_RADIUS
+from mjheli.plants.reference import lowest_skid_point
 from mjheli.plants.registry import make_plant
 
 from rrd import read_columns, series
@@ -114,9 +116,11 @@ def test_a_start_at_or_below_the_ground_is_refused():
 
 def test_a_ground_strike_in_real_conditions_names_its_time_and_speed():
     plant = make_plant("reference")
-    with pytest.raises(GroundError, match=r"reached the ground \(1.2 m below the start\) at t = 0\.\d\d s, descending at") as raised:
+    # the reference model stops itself where its skids reach the ground (docs/model.md 18.3), within a sample
+    with pytest.raises(GroundError, match=r"the reference model's skids reached the ground \(NED z = 1.2 m\) at t = 0\.\d{4} s, "
+                       r"descending at") as raised:
         fly_mission(plant, controller_for("derived"), SINKING, 2.0, conditions=Conditions(height=1.2))
-    assert raised.value.time == pytest.approx(plant.time) and plant.state[Z] >= 1.2
+    assert raised.value.time == pytest.approx(plant.time) and lowest_skid_point(plant.state, SKID_ENDS, SKID_RADIUS) >= 1.2
     assert raised.value.speed == pytest.approx(_descending(plant.state), rel=1e-12)
 
 
@@ -208,7 +212,9 @@ def test_a_ground_strike_in_real_conditions_is_ground_with_its_impact_speed(tmp_
             fly_mission(make_plant("reference"), controller_for("governed"), starts[i], 1.0, conditions=conditions[i],
                         sensor_seed=int(seeds[i, 1]))
         assert conditions[i].height == 1.5
-        assert (row["outcome"], row["failed_at"], row["impact_speed"]) == ("ground", raised.value.time, raised.value.speed)
+        assert (row["outcome"], row["impact_speed"]) == ("ground", raised.value.speed)
+        # the campaign's failed_at is the sample within which it struck (the reference model stops at its step)
+        assert row["failed_at"] == pytest.approx(math.floor(raised.value.time / SAMPLE_TIME + 1e-9) * SAMPLE_TIME, abs=1e-12)
 
 
 # --- --record-worst: the flight the campaign flew ---------------------------------------------------
