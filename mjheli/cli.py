@@ -221,6 +221,13 @@ def _whole(lowest: int, highest: int = MAX_WHOLE):
     return whole
 
 
+def _mission_path(text: str) -> Path:
+    """A mission file's path for argparse: not empty (Path("") would name the current directory)."""
+    if not text:
+        raise argparse.ArgumentTypeError("the path is empty: give a mission file such as models/missions/square.toml")
+    return Path(text)
+
+
 def _positive(text: str) -> float:
     value = _number(text)
     if not value > 0.0:
@@ -372,7 +379,7 @@ def _parser() -> argparse.ArgumentParser:
                         "before --hold, --waypoints or --square (a square then starts at the top of the climb)")
     ground.add_argument("--land", action="store_true",
                         help="after the path (or the climb), land below where the flight started")
-    ground.add_argument("--mission", type=Path, default=None, metavar="FILE.toml",
+    ground.add_argument("--mission", type=_mission_path, default=None, metavar="FILE.toml",
                         help="fly a mission file (models/missions/*.toml: take-off, path, hold, land) instead of --takeoff, "
                         "--land, --hold, --waypoints and --square")
     limits = GuidanceLimits()

@@ -166,6 +166,7 @@ def test_a_bad_mission_file_is_one_line_and_exit_2(tmp_path, capsys, text, messa
     (["--takeoff", "5", "--case", "3"], "argument --case: a take-off starts resting on the ground"),
     (["--mission", str(SQUARE), "--square", "10"], "argument --mission: the file holds the whole flight; leave out --square"),
     (["--takeoff", "0"], "argument --takeoff"),
+    (["--mission="], "argument --mission: the path is empty"),
 ])
 def test_bad_take_off_and_landing_arguments_are_one_line_and_exit_2(capsys, arguments, message):
     """A ground above the start, and options that contradict a take-off, before anything flies."""

@@ -138,3 +138,18 @@ def test_the_shipped_policy_reaches_hover_in_every_case_of_table_11_5_on_mujoco(
     for case, scenario in SCENARIOS.items():
         flight = fly(make_plant("mujoco", R50), controller, initial_state(scenario.offsets, R50), 30.0)
         assert time_to_hover(flight) is not None, case
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--timesteps", "-5"], "argument --timesteps: must be at least 1"),
+    (["--envs", "0"], "argument --envs: must be at least 1"),
+    (["--out", "{dir}/absent/policy"], "argument --out: cannot write the policy to"),
+    (["--out="], "argument --out: cannot write the policy to '': the path is empty"),
+    (["--figure", "{dir}/absent/curve.png"], "argument --figure: cannot write the figure to"),
+])
+def test_train_ppo_refuses_bad_arguments_in_one_line_before_it_trains(tmp_path, capsys, arguments, message):
+    with pytest.raises(SystemExit) as raised:
+        _train_ppo().main([argument.format(dir=tmp_path) for argument in arguments])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert raised.value.code == 2 and message in err[-1] and "Traceback" not in "\n".join(err)
+    assert list(tmp_path.iterdir()) == []
