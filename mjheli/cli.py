@@ -553,7 +553,7 @@ def _fly(args: argparse.Namespace) -> int:
         length = float(waypoints.leg_lengths.sum())
         share = path_progress(trajectory.state[:, POSITION], waypoints) / length
         lines.append(f"  path completed: {format_share(share)} of {length:g} m at up to {waypoints.speed:g} m/s")
-    else:
+    elif plan is None:  # a take-off or a landing has its own figures (touchdown_lines)
         hover = time_to_hover(trajectory)
         lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                      + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))

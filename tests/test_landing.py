@@ -34,7 +34,7 @@ from mjheli.errors import InputError
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.flights.touchdown import touchdown
 from mjheli.physics.params import MODEL_DIR, load_params
-from mjheli.physics.state import EULER, POSITION, U_COL
+from mjheli.physics.state import EULER, POSITION, PSI, U_COL
 from mjheli.plants.ground import SKID_DEFLECTION
 from mjheli.plants.registry import make_plant
 
@@ -104,6 +104,11 @@ def test_a_hop_takes_off_and_lands_within_the_thresholds():
     assert 0.5 < figures.liftoff_time < 3.5  # the collective reaches the hover's (in ground effect) at 0.05 rad/s
     # the climb's top: 3 m within the position loop's error
     assert GROUND - SKID_DEPTH - flight.state[:, 2].min() == pytest.approx(3.0, abs=0.1)
+    # down, it stays still: the pedal balances the rotor's torque at flat pitch (measured: 1e-6 deg and
+    # 0.01 mm in the last 2 s; holding the touchdown pedal it turned 0.4 deg, MuJoCo's friction being soft)
+    last = slice(-round(2.0 / SAMPLE_TIME), None)
+    assert abs(np.degrees(np.ptp(np.unwrap(flight.state[last, PSI])))) < 0.01
+    assert np.ptp(flight.state[last, :2], axis=0).max() < 1e-4
 
 
 @pytest.mark.slow
@@ -199,7 +204,8 @@ def test_the_planned_duration_adds_up_the_phases():
 
 
 def test_fly_takeoff_prints_the_lift_off(capsys):
-    """`mjheli fly --takeoff 1 --land` for 4 s: it lifts off (the summary says when) and is still in the air at the end."""
+    """`mjheli fly --takeoff 1 --land` for 4 s: it lifts off (the summary says when) and is still in the air at the end.
+    It is not replayed on the reference model (which cannot rest on the ground), and has no time to hover."""
     assert cli.main(["fly", "--headless", "--takeoff", "1", "--land", "--sensors", "rtk", "--servos", "--duration", "4"]) == 0
     out = capsys.readouterr().out
     assert out.startswith("mjheli fly: resting on the ground 10 m below z = 0, derived design, 4 s on the MuJoCo plant")
@@ -207,3 +213,5 @@ def test_fly_takeoff_prints_the_lift_off(capsys):
     assert 0.5 < lift < 3.5
     assert "  touchdown: none within the flight (fly longer: --duration)" in out
     assert "  on the ground: largest roll" in out
+    assert "  reference model: not replayed, the flight was on the ground and it models no ground contact\n" in out
+    assert "time to hover" not in out and "mujoco/reference difference" not in out

@@ -9,7 +9,7 @@ it from the plant's skid contacts). The phases, by name (recorded per sample):
 
 - "ground": resting before the take-off. The hover controller is not flown: the skids hold the
   helicopter level, and a controller closing its velocity integrators against the ground would
-  wind them up. The cyclic and pedal stay at the design's operating point, and the collective
+  wind them up. The cyclic stays at the design's operating point, and the collective
   ramps from flat pitch at `TakeOff.ramp_rate` (`Guide.collective`) until lift-off: no skid
   contact for `LIFTOFF_SAMPLES` samples in a row.
 - "climb": the controller flies (from a reset, at lift-off near its operating point) a vertical
@@ -23,11 +23,12 @@ it from the plant's skid contacts). The phases, by name (recorded per sample):
   the vertical velocity is asked directly (no height reference to fight the ground).
 - "down": from the first sample with a skid on the ground. The controller is no longer flown:
   the collective ramps from its touchdown value to flat pitch at `Landing.ramp_rate`, the cyclic
-  and pedal hold their touchdown values, and nothing asks for a position any more.
+  holds its touchdown value, and nothing asks for a position any more.
 
 On the ground (`Guide.collective` not None) the mission loop resets the controller at every
-sample and flies the last inputs with that collective, so what overrides the controller is
-the collective, recorded in the trajectory's `applied` inputs and the phase's name.
+sample and flies the last cyclic with that collective and the pedal that balances the rotors'
+torque at it (`mjheli.flights.mission.yaw_balanced_pedal`), recorded in the trajectory's
+`applied` inputs and the phase's name.
 """
 
 from __future__ import annotations

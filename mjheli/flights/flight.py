@@ -244,10 +244,14 @@ def replay(plant: Plant, trajectory: Trajectory, max_deviation: float = 1.0) -> 
 def replays_on_other_plants(trajectory: Trajectory, params: Params = R50) -> tuple[dict[str, np.ndarray], list[str]]:
     """The flight's inputs replayed on every other registered plant: {plant: states}, each up to
     where it stopped following the flight, and a line for each that stopped early (an Euler
-    singularity, or an open-loop replay that drifted away)."""
+    singularity, or an open-loop replay that drifted away). A flight that was on the ground is not
+    replayed on a plant that models no contact: the ground held it, and nothing would hold the replay."""
     replays, notes = {}, []
+    grounded = trajectory.mission is not None and bool((trajectory.mission.skid_force > 0.0).any())
     for name in PLANTS:
-        if name != trajectory.plant:
+        if grounded and not PLANTS[name].models_contact:
+            notes.append(f"{name} model: not replayed, the flight was on the ground and it models no ground contact")
+        elif name != trajectory.plant:
             try:
                 replays[name] = replay(make_plant(name, params), trajectory)
             except ReplayDivergedError as error:

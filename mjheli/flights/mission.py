@@ -31,6 +31,7 @@ import math
 import warnings
 
 import numpy as np
+from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
 from mjheli.conditions.flight_conditions import Conditions, GustStream, ServoBank, air_at, turbulence_warning
@@ -50,7 +51,7 @@ from mjheli.physics.frames import body_to_earth, rotate, transposed
 from mjheli.physics.helicopter import air_relative, rotor_step
 from mjheli.physics.params import R50, Params
 from mjheli.physics.rotor import ground_effect, hub_height
-from mjheli.physics.state import EULER, MEASUREMENT_NAMES, N_STATES, POSITION, RATES, ROTOR_STATES, U_COL, VELOCITY, WIND_SIZE
+from mjheli.physics.state import EULER, MEASUREMENT_NAMES, N_STATES, POSITION, RATES, ROTOR_STATES, U_COL, U_PED, VELOCITY, WIND_SIZE
 from mjheli.plants.ground import SKID_DEFLECTION
 from mjheli.plants.registry import Plant
 
@@ -145,7 +146,7 @@ CONTACT_RANGE = 0.1
 def _skid_contacts(plant: Plant, over_ground: float) -> list:
     """The skids' contacts with the ground (`mjheli.plants.ground.GroundContact`), read where the plant
     has them and the skids are near; a fuselage on the ground is a tip-over, which ends the flight."""
-    if over_ground > CONTACT_RANGE or not hasattr(plant, "contacts"):
+    if over_ground > CONTACT_RANGE or not plant.models_contact:
         return []
     contacts = plant.contacts()
     if any(not contact.part.startswith("skid") for contact in contacts):
@@ -153,6 +154,22 @@ def _skid_contacts(plant: Plant, over_ground: float) -> list:
         raise GroundError(f"the {plant.name} helicopter tipped over: its fuselage touched the ground at t = {plant.time:.2f} s",
                           time=plant.time, speed=speed)
     return list(contacts)
+
+
+def yaw_balanced_pedal(params: Params, inputs: np.ndarray, state: np.ndarray, height: float, limits: np.ndarray) -> float:
+    """The pedal at which the rotors' yaw moment vanishes at rest with these cyclic and collective
+    `inputs` and the rotor states of `state`, the hub `height` over the ground: what a pilot holds
+    on the skids. MuJoCo's friction is a soft constraint, so a steady yaw moment turns the
+    helicopter on its skids however large the friction coefficient (docs/model.md 18.6)."""
+    def moment(pedal: float) -> float:
+        flown = np.array(inputs, dtype=float)
+        flown[U_PED] = pedal
+        return rotor_step(params, np.zeros(6), state[ROTOR_STATES], flown, height=height).rotor.torque[2]
+
+    lower, upper = map(float, limits[U_PED])
+    if moment(lower) * moment(upper) > 0.0:  # the pedal cannot balance it: hold the nearer end
+        return lower if abs(moment(lower)) < abs(moment(upper)) else upper
+    return float(brentq(moment, lower, upper, xtol=1e-12))
 
 
 def check_above_ground(start: np.ndarray, ground: float) -> float:
@@ -171,7 +188,7 @@ def _check_start(plant: Plant, start: np.ndarray, ground: float, plan: FlightPla
     depth = check_above_ground(start, ground)
     if plan is None:
         return
-    if not hasattr(plant, "contacts"):
+    if not plant.models_contact:
         raise InputError(f"the {plant.name} plant models no ground contact: fly take-offs and landings on the mujoco plant")
     if not builtin:
         raise InputError("take-offs and landings fly the built-in designs (the phases override their collective on the ground)")
@@ -278,10 +295,12 @@ def fly_mission(
             fed[6] = _wrapped(fed[6] - reference.heading)
             feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
                                 _to_body(*attitude, reference.jerk), reference.heading_acceleration]
-        if collective is not None:  # on the ground: the phases' collective, the other inputs as last flown (mjheli.control.phases)
+        if collective is not None:  # on the ground: the phases' collective, the cyclic as last flown (mjheli.control.phases)
             controller.reset()
             command = flown_last.copy()
             command[U_COL] = collective
+            command[U_PED] = yaw_balanced_pedal(params, command, state, hub_height(params.vector, conditions.height,
+                                                                                  float(state[POSITION][2]), phi, theta), limits)
             held, estimate = command, controller.estimate
         elif builtin:
             command = controller.command(fed, feedforward)

@@ -124,6 +124,7 @@ class MujocoPlant:
     """
 
     name = "mujoco"
+    models_contact = True  # the skids meet the ground (`set_ground`, `contacts`)
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True, native: bool = True):
         self.params = params

@@ -161,6 +161,7 @@ class ReferenceModel:
     """
 
     name = "reference"
+    models_contact = False  # airborne only: GroundError where a skid reaches the ground (`set_ground`)
 
     def __init__(self, params: Params = R50, timestep: float = 0.001, *, rotor: bool = True):
         self.params = params

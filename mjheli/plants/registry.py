@@ -24,6 +24,7 @@ class Plant(Protocol):
     """What `fly`, `replay` and the recording use of a plant."""
 
     name: ClassVar[str]  # registry key, also the label of its trajectories and recordings
+    models_contact: ClassVar[bool]  # whether it flies on the ground (the skids' contact, `contacts()`) or stops there
     params: Params
     timestep: float  # s, one physics step
 
