@@ -1,5 +1,5 @@
-"""The `mjheli` command: `mjheli fly` (the main job), `mjheli scenarios` (Table 11.5) and
-`mjheli campaign` (thousands of flights over an envelope)."""
+"""The `mjheli` command: `mjheli fly` (the main job), `mjheli scenarios` (Table 11.5),
+`mjheli campaign` (thousands of flights over an envelope) and `mjheli trim` (steady flight across airspeed)."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ from mjheli.control.guidance import LIMIT_UNITS, MAP_SIZE, Guidance, GuidanceLim
 from mjheli.control.interface import checked_controller
 from mjheli.control.mission_file import load_mission
 from mjheli.control.phases import SKID_DEPTH, FlightPlan, Landing, TakeOff, planned_duration, resting_state
-from mjheli.control.trim import trim
+from mjheli.control.trim import TrimSweep, sweep_speeds, trim, trim_sweep
 from mjheli.errors import ConditionsWarning, InputError, MjheliError, ParameterError, RecordingError, TrimError, ViewerError
 from mjheli.flights.flight import (
     MAX_DURATION,
@@ -302,6 +302,17 @@ def _designs(text: str) -> tuple[str, ...]:
     return names
 
 
+def _speeds(text: str) -> np.ndarray:
+    """A sweep's speeds for argparse: A:B:STEP [m/s] (`sweep_speeds`), e.g. 0:20:1."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected A:B:STEP in m/s, e.g. 0:20:1, got {_shown(text)}")
+    try:
+        return sweep_speeds(*(_number(part) for part in parts))
+    except InputError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="mjheli", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)  # sub-parsers of the same class
@@ -484,7 +495,86 @@ def _parser() -> argparse.ArgumentParser:
                           help="write region-of-attraction maps and time-to-hover histograms there (needs matplotlib)")
     campaign.add_argument("--record-worst", type=Path, default=None, metavar="DIR",
                           help="fly the listed worst flights again on both plants and save a rerun recording of each there")
+    trim_command = commands.add_parser(
+        "trim",
+        help="trim the helicopter in steady flight across airspeed and print the trims as a table",
+        description="Trim the reference model in steady flight at each airspeed of --speeds, at the same climb, turn "
+        "rate, sideslip and wind (mjheli.control.trim, docs/model.md section 19), and print a table of the inputs, "
+        "attitude, main-rotor power, thrust, induced velocity and residual; with --figures, draw the trim curves. The "
+        "sweep stops at the first speed that cannot trim and says why. Exit status 0 when every speed trimmed, 1 when "
+        "the sweep stopped early or the figure cannot be written, 2 for bad arguments.",
+    )
+    trim_command.set_defaults(run=_trim, parser=trim_command)
+    trim_command.add_argument("--speeds", type=_speeds, default=sweep_speeds(0.0, 20.0, 1.0), metavar="A:B:STEP",
+                              help="horizontal airspeeds [m/s] from A to B in steps of STEP (default 0:20:1)")
+    trim_command.add_argument("--climb", type=_number, default=0.0, metavar="W", help="rate of climb [m/s, up positive] (default 0)")
+    trim_command.add_argument("--turn-rate", type=_number, default=0.0, metavar="RAD/S",
+                              help="heading rate [rad/s, positive turns right] of a steady turn (default 0: straight)")
+    trim_command.add_argument("--sideslip", type=_number, default=0.0, metavar="RAD",
+                              help="sideslip [rad, positive with the air from the right] (default 0: coordinated)")
+    trim_command.add_argument("--wind", type=_vector, default=None, metavar="N,E,D",
+                              help="steady wind [m/s, NED, the way the air moves]; the speeds are airspeeds (default still air)")
+    trim_command.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
+                              help="the helicopter, a file shaped like models/r50.toml (default: the report's R-50)")
+    trim_command.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                              help="write the trim curves against airspeed there, trim_curves.png (needs matplotlib)")
+    trim_command.add_argument("--json", action="store_true",
+                              help="print one JSON object instead of the table: the trims, and why the sweep stopped (or null)")
     return parser
+
+
+TRIM_COLUMNS = ("V", "u_col", "u_long", "u_lat", "u_ped", "theta", "phi", "power", "T", "v_i", "residual")
+
+
+def trim_table(sweep: TrimSweep, params: Params) -> str:
+    """`mjheli trim`'s table: one line per trimmed speed, then a line where the sweep stopped."""
+    pedal = "rad" if params.blade_element_tail_rotor else "N"
+    units = ("m/s", "rad", "rad", "rad", pedal, "rad", "rad", "W", "N", "m/s", "")
+    lines = ["  ".join(f"{name:>9}" for name in TRIM_COLUMNS), "  ".join(f"{unit:>9}" for unit in units)]
+    for t in sweep.trims:
+        values = (t.speed, t.inputs[2], t.inputs[1], t.inputs[0], t.inputs[3], t.state[7], t.state[6])
+        lines.append("  ".join([*(f"{v:9.4g}" if k == 0 else f"{v:9.5f}" for k, v in enumerate(values)),
+                                f"{t.power:9.1f}", f"{t.thrust:9.2f}", f"{t.induced_velocity:9.4f}", f"{t.residual:9.1e}"]))
+    if sweep.failure is not None:
+        lines.append(f"stopped: {sweep.failure}")
+    return "\n".join(lines)
+
+
+def _trim_json(sweep: TrimSweep) -> str:
+    rows = [{"speed": t.speed, "climb": t.climb, "turn_rate": t.turn_rate, "sideslip": t.sideslip,
+             **dict(zip(("u_lat", "u_long", "u_col", "u_ped"), t.inputs.tolist())), "phi": float(t.state[6]),
+             "theta": float(t.state[7]), "power": t.power, "thrust": t.thrust, "induced_velocity": t.induced_velocity,
+             "residual": t.residual} for t in sweep.trims]
+    return json.dumps({"trims": rows, "stopped": None if sweep.failure is None else str(sweep.failure)}, indent=2)
+
+
+def _trim(args: argparse.Namespace) -> int:
+    if args.figures is not None:
+        if importlib.util.find_spec("matplotlib") is None:
+            args.parser.error('--figures needs matplotlib: pip install "mjheli[figures]"')
+        try:
+            check_directory(args.figures, "the figures")
+        except RecordingError as error:
+            args.parser.error(f"argument --figures: {error}")
+    try:
+        sweep = trim_sweep(args.params, args.speeds, climb=args.climb, turn_rate=args.turn_rate, sideslip=args.sideslip,
+                           wind=args.wind)
+    except InputError as error:  # the flight's figures, checked by the first trim
+        args.parser.error(str(error))
+    _print(_trim_json(sweep) if args.json else trim_table(sweep, args.params))
+    if args.figures is not None and sweep.trims:
+        from mjheli.control.trim_figures import trim_curves
+
+        try:
+            path = trim_curves({args.params.label: sweep.trims}, args.figures / "trim_curves.png",
+                               pedal_in_degrees={args.params.label: args.params.blade_element_tail_rotor},
+                               title=f"trim of {args.params.label}: climb {args.climb:g} m/s, turn rate {args.turn_rate:g} rad/s")
+        except OSError as error:
+            print(f"mjheli trim: cannot write the figure in {args.figures}: {error}", file=sys.stderr)
+            return 1
+        if not args.json:
+            _print(f"figure: {path}")
+    return 0 if sweep.failure is None else 1
 
 
 def _fly(args: argparse.Namespace) -> int:

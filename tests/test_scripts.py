@@ -188,3 +188,12 @@ def test_position_hold_flies_a_task_and_tables_the_median_worst_and_crashes():
     assert lines[2] == f"| {task.name} | rtk | <= 0.3 m | 0.20 m (0.30 m) | 0.20 m (0.30 m) |"
     assert lines[3] == f"| {task.name} | standalone | report it | 0.20 m (0.30 m) | 0.20 m (0.30 m) |"
     assert lines[-1].endswith("| 0.20 m (0.30 m) | 1 of 3 crashed (crash at t = 12.3 s, seed 2) |")
+
+
+def test_trim_sweep_tables_each_file_and_draws_both_figures(tmp_path):
+    """scripts/trim_sweep.py at 5 m/s steps: a mode table per file (a row per mode, a column per
+    shown speed) and the two PNGs."""
+    table = _load("trim_sweep").run(step=5.0, figures=tmp_path)
+    assert table.count("mode at hover") == 2 and "| 20 m/s |" in table
+    for name in ("trim_curves.png", "root_locus.png"):
+        assert (tmp_path / name).read_bytes()[:8] == PNG_SIGNATURE

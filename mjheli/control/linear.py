@@ -2,7 +2,8 @@
 
 Two continuous models share one shape, `LinearModel`:
 
-- `linearise()`: central differences of `ReferenceModel.derivatives` about a trim. The state
+- `linearise()`: central differences of `ReferenceModel.derivatives` about a trim (hover by
+  default, or any `mjheli.control.trim.trim` in the envelope, docs/model.md 19). The state
   is the reference model's without the earth-frame position (`linear_states`: 13 states for the
   report's model, `DERIVED_STATES`): nothing in the dynamics depends on x, y, z, the controller
   never sees them, and dropping them removes three uncontrollable integrators (the hover
@@ -29,7 +30,8 @@ import dataclasses
 import numpy as np
 import scipy.linalg
 
-from mjheli.control.trim import trim
+from mjheli.control.trim import TrimResult, trim
+from mjheli.errors import InputError
 from mjheli.physics.helicopter import rotor_step
 from mjheli.physics.params import R50, Params
 from mjheli.physics.rigid_body import rigid_body_derivatives
@@ -136,13 +138,9 @@ def _disturbance_column(state_names: tuple[str, ...]) -> np.ndarray:
     return B_d
 
 
-def _operating_point(params: Params, state, inputs) -> tuple[np.ndarray, np.ndarray]:
-    """(state, inputs) as float arrays; whichever is None comes from the hover trim."""
-    if state is None or inputs is None:
-        hover = trim(params)
-        state = hover.state if state is None else state
-        inputs = hover.inputs if inputs is None else inputs
-    return np.array(state, dtype=float), np.array(inputs, dtype=float)
+def _operating_point(params: Params, trim_point: TrimResult | None) -> TrimResult:
+    """`trim_point`, or the hover trim of `params` where it is None."""
+    return trim(params) if trim_point is None else trim_point
 
 
 def linear_states(params: Params) -> tuple[str, ...]:
@@ -162,18 +160,23 @@ def central_jacobian(f, x0: np.ndarray, steps: np.ndarray) -> np.ndarray:
     return np.column_stack(columns)
 
 
-def linearise(params: Params = R50, operating_state=None, operating_inputs=None, *, step_scale: float = 1.0) -> LinearModel:
-    """Continuous linear model of the reference model about an operating point, states `linear_states`.
+def linearise(params: Params = R50, trim_point: TrimResult | None = None, *, step_scale: float = 1.0) -> LinearModel:
+    """Continuous linear model of the reference model about a trim, states `linear_states`.
 
-    Defaults to the true hover trim `mjheli.trim()` (phi = 6.3 mrad, the report's item 12.10).
+    `trim_point` is a `trim` of `params` anywhere in the envelope (flown in its wind); it defaults
+    to the hover trim `mjheli.trim()` (phi = 6.3 mrad, the report's item 12.10).
     The derivative of those states is taken w.r.t. them and the 4 inputs by central
     differences with steps `STATE_STEP`, `INPUT_STEP` times `step_scale`; position is fixed at the
     operating point's (it does not enter the dynamics). `K_dist` is the model's own v' at the
     operating point: the constant the linear model misses there (0 at a true trim, -0.0616
-    m/s^2 at the report's point).
+    m/s^2 at the report's point). In a turn psi' is the turn rate there, and the deviations are
+    taken from the turning trim (psi enters the dynamics only through a wind).
     """
-    state0, inputs0 = _operating_point(params, operating_state, operating_inputs)
+    point = _operating_point(params, trim_point)
+    state0, inputs0 = np.array(point.state, dtype=float), np.array(point.inputs, dtype=float)
     model = ReferenceModel(params)
+    if any(point.wind):
+        model.set_wind((*point.wind, 0.0, 0.0, 0.0))
     names = linear_states(params)
     reduced = [STATE_NAMES.index(name) for name in names]
 
@@ -230,7 +233,7 @@ def paper_model() -> LinearModel:
     )
 
 
-def flapping_held_jacobian(params: Params = R50, operating_state=None, operating_inputs=None) -> tuple[np.ndarray, np.ndarray]:
+def flapping_held_jacobian(params: Params = R50, trim_point: TrimResult | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Our physics in the report's state set: (A, B) rows for u..psi of `PAPER_STATES`.
 
     The report treats the main-rotor flapping as states; in our model it is algebraic. Holding
@@ -238,9 +241,13 @@ def flapping_held_jacobian(params: Params = R50, operating_state=None, operating
     `rotor_wrench`, rigid body from (4.24)-(4.28)) gives the partial derivatives that the
     report's columns mean: e.g. A[p, beta_1s] = T h_m / I_xx. Returns A (9 x 11: rows u..psi,
     columns PAPER_STATES) and B (9 x 4); the flapping rows have no counterpart (the report's
-    first-order flapping is compared by its step response instead). Defaults to the trim.
+    first-order flapping is compared by its step response instead). Defaults to the hover trim;
+    a trim in the envelope must be in still air (the rotor functions take the state's velocity as the air's).
     """
-    state0, inputs0 = _operating_point(params, operating_state, operating_inputs)
+    point = _operating_point(params, trim_point)
+    if any(point.wind):
+        raise InputError("flapping_held_jacobian takes a trim in still air: its rotor functions see the state's velocity as the air's")
+    state0, inputs0 = np.array(point.state, dtype=float), np.array(point.inputs, dtype=float)
     body = (*state0[VELOCITY], *state0[RATES])
     flapping0 = rotor_step(params, body, state0[ROTOR_STATES], inputs0).rotor.main_rotor
     rigid = PAPER_STATES[:9]
@@ -262,3 +269,14 @@ def flapping_held_jacobian(params: Params = R50, operating_state=None, operating
     B = np.zeros((9, len(INPUT_NAMES)))
     B[:, U_COL], B[:, U_PED] = jacobian[:, 11], jacobian[:, 12]  # cyclic acts only through the flapping
     return jacobian[:, :11], B
+
+
+def modes_across_speed(params: Params, speeds, *, climb: float = 0.0, turn_rate: float = 0.0) -> np.ndarray:
+    """The eigenvalues of `linearise` at the trim of each of `speeds` [m/s] (`trim` with the climb
+    and turn rate, in still air): an array (speeds, states), each row sorted slowest first
+    (by size, then imaginary part). A speed that cannot trim raises its TrimError."""
+    rows = []
+    for speed in speeds:
+        point = trim(params, speed=float(speed), climb=climb, turn_rate=turn_rate)
+        rows.append(sorted(np.linalg.eigvals(linearise(params, point).A), key=lambda z: (abs(z), z.imag)))
+    return np.array(rows)
