@@ -39,9 +39,9 @@ def series(columns, entity: str) -> tuple[np.ndarray, np.ndarray]:
 
 def read_views(path) -> list[dict]:
     """The views of a .rrd file's blueprint: {"kind", "name", "origin", "query"} each, plus "eye"
-    ({component: value}) for a 3D view's eye controls."""
+    ({component: value}) for a 3D view's eye controls and "grid" (the same) for its line grid, None where not set."""
     reader = RrdReader(path)
-    fields, eyes = collections.defaultdict(dict), {}
+    fields, eyes, grids = collections.defaultdict(dict), {}, {}
     for chunk in reader.store(store=reader.blueprints()[0]).stream():
         batch = chunk.to_record_batch()
         view, _, part = chunk.entity_path.removeprefix("/view/").partition("/")
@@ -51,9 +51,10 @@ def read_views(path) -> list[dict]:
             if ":" not in name:  # the blueprint's timelines
                 continue
             values = batch.column(name).to_pylist()
-            if part == "EyeControls3D":
-                eyes.setdefault(view, {})[name.split(":")[-1]] = values[-1][0]
+            if part in ("EyeControls3D", "LineGrid3D"):
+                (eyes if part == "EyeControls3D" else grids).setdefault(view, {})[name.split(":")[-1]] = values[-1][0]
             elif name.split(":")[-1] in ("class_identifier", "display_name", "space_origin", "query"):
                 fields[view][name.split(":")[-1]] = values[-1]
     return [{"kind": f["class_identifier"][0], "name": f.get("display_name", [None])[0], "origin": f["space_origin"][0],
-             "query": fields[view].get("query", []), "eye": eyes.get(view)} for view, f in fields.items() if "class_identifier" in f]
+             "query": fields[view].get("query", []), "eye": eyes.get(view), "grid": grids.get(view)}
+            for view, f in fields.items() if "class_identifier" in f]

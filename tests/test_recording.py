@@ -30,6 +30,7 @@ from mjheli.physics.state import (
     U_PED,
     VELOCITY,
 )
+from mjheli.plants.ground import SKID_CONTACTS
 from mjheli.recording.flight_recording import log_flight, new_stream, save_recording
 from mjheli.recording.layout import DOT_EVERY, input_units, stacked
 
@@ -200,7 +201,8 @@ def _hold(trajectory: Trajectory, wind: float) -> Trajectory:
         gps_velocity=np.zeros((n, 3)), gyro=trajectory.state[:, 9:12], accel=np.zeros((n, 3)), heading=trajectory.state[:, 8],
         asked_velocity=np.zeros((n, 3)), target=np.tile(point, (n, 1)), servo=trajectory.applied, waypoints=point[None, :],
         navigation=None, navigation_covariance=None, sensor_errors=np.zeros((n, 10)), sensors="ideal", conditions=None,
-        height_over_ground=np.full(n, 10.0), skid_force=np.zeros(n), ground_effect=np.ones(n), phase=None,
+        height_over_ground=np.full(n, 10.0), skid_force=np.zeros(n), contact_points=np.full((n, SKID_CONTACTS, 3), np.nan),
+        contact_forces=np.full((n, SKID_CONTACTS, 3), np.nan), ground_effect=np.ones(n), phase=None,
     )
     return dataclasses.replace(trajectory, mission=mission)
 

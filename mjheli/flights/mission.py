@@ -20,7 +20,7 @@ It flies over the ground, `Conditions.height` below z = 0 (`set_ground`): a skid
 the flight with `GroundError` (the MuJoCo plant's contacts, the reference model's own check),
 except in a take-off or a landing (a `mjheli.control.phases.FlightPlan`, MuJoCo only), whose
 phases override the collective on the ground and are recorded per sample with the height over
-the ground, the skids' load and the ground effect (`mjheli.flights.trajectory.Mission`).
+the ground, the skids' load, each of their contacts and the ground effect (`mjheli.flights.trajectory.Mission`).
 
 With `Conditions()`, ideal sensors and no waypoints it flies exactly what `fly` flies.
 """
@@ -51,7 +51,7 @@ from mjheli.physics.helicopter import air_relative, rotor_step
 from mjheli.physics.params import R50, Params
 from mjheli.physics.rotor import ground_effect, hub_height
 from mjheli.physics.state import EULER, MEASUREMENT_NAMES, N_STATES, POSITION, RATES, ROTOR_STATES, U_COL, VELOCITY, WIND_SIZE
-from mjheli.plants.ground import SKID_DEFLECTION
+from mjheli.plants.ground import SKID_CONTACTS, SKID_DEFLECTION
 from mjheli.plants.registry import Plant
 
 IDEAL = SensorSpec()
@@ -226,6 +226,8 @@ def fly_mission(
                                    "gps_velocity", "gyro", "accel", "heading", "asked", "target", "servo", "navigation",
                                    "navigation_covariance", "sensor_errors", "height_over_ground", "skid_force", "ground_effect")}
     phase_names: list[str] = []
+    # each sample's skid contacts, nan past the ones it has: filled only where the loop reads them, near the ground
+    contact_points, contact_forces = (np.full((n_rows, SKID_CONTACTS, 3), np.nan) for _ in range(2))
     flown = np.array(resting, dtype=float)
     previous = start  # the state at the last sample, for the IMU's reading over the interval since
     for row in range(n_rows):
@@ -234,6 +236,8 @@ def fly_mission(
         over_ground = skid_height(conditions.height, state[POSITION], phi, theta)
         skids = _skid_contacts(plant, over_ground)
         touching = bool(skids)
+        for i, contact in enumerate(skids):
+            contact_points[row, i], contact_forces[row, i] = contact.point, contact.force
         if touching and (phases is None or phases.phase not in GROUND_PHASES):
             speed = descent_speed(state)
             raise GroundError(f"the {plant.name} flight reached the ground ({conditions.height:g} m below the start) at "
@@ -315,7 +319,8 @@ def fly_mission(
         air=arrays["air"].reshape(n_rows, WIND_SIZE), gps_position=arrays["gps_position"], gps_velocity=arrays["gps_velocity"],
         gyro=arrays["gyro"], accel=arrays["accel"], heading=arrays["heading"], asked_velocity=arrays["asked"],
         target=arrays["target"], servo=arrays["servo"], waypoints=None if waypoints is None else waypoints.points,
-        height_over_ground=arrays["height_over_ground"], skid_force=arrays["skid_force"], ground_effect=arrays["ground_effect"],
+        height_over_ground=arrays["height_over_ground"], skid_force=arrays["skid_force"], contact_points=contact_points,
+        contact_forces=contact_forces, ground_effect=arrays["ground_effect"],
         phase=tuple(phase_names) if phases is not None else None, plan=plan,
         navigation=None if sensors.ideal else arrays["navigation"],
         navigation_covariance=None if sensors.ideal else arrays["navigation_covariance"], sensor_errors=arrays["sensor_errors"],

@@ -55,6 +55,10 @@ class Mission:
     # the ground, Conditions.height below z = 0 (docs/model.md section 18):
     height_over_ground: np.ndarray  # (N,) m, the skids' lowest point over the ground (true state; negative: the skids pressed in)
     skid_force: np.ndarray  # (N,) N, the ground's normal force on the skids, summed over their contacts (0 in the air)
+    # each skid contact (mjheli.plants.ground.GroundContact), up to SKID_CONTACTS per sample; nan past the sample's own, and
+    # wherever the skids were over CONTACT_RANGE of mjheli.flights.mission above the ground (the contacts were not read):
+    contact_points: np.ndarray  # (N, SKID_CONTACTS, 3) m NED, where it touches
+    contact_forces: np.ndarray  # (N, SKID_CONTACTS, 3) N NED, the ground's whole force on the helicopter there: normal and friction
     ground_effect: np.ndarray  # (N,) the rotor's thrust in ground effect over that in free air at equal power, 1 / k of (18.4)
     phase: tuple[str, ...] | None  # (N,) the phase of mjheli.control.phases.PHASE_NAMES flown; None without a take-off or landing
     plan: object = None  # the mjheli.control.phases.FlightPlan flown, None without a take-off or landing

@@ -28,6 +28,9 @@ FLOOR = "floor"  # the plane of models/scene.xml
 SKIDS = ("skid_left_collision", "skid_right_collision")
 FUSELAGE = "fuselage_collision"  # so that a tip-over is a contact, not a pass-through
 COLLISION_GEOMS = (*SKIDS, FUSELAGE)
+# MuJoCo meets a capsule and a plane at up to two points, its end spheres (engine_collision_primitive.c,
+# mjc_PlaneCapsule): the most contacts the skids can have at once.
+SKID_CONTACTS = 2 * len(SKIDS)
 
 # --- the skids' contact (docs/model.md 18.2) -----------------------------------------------------
 # Not published for the R-50 (neither the report nor the identified model gives the landing gear);

@@ -37,6 +37,16 @@ replays of its inputs on other plants. Entities, with <plant> that name:
     signals/guidance/hold/{distance,p95}     a hold's horizontal distance from the point, and its 95th percentile
     hold/{path,p95,largest,point}            a hold seen from above (2D, m from the point, north up)
     signals/guidance/asked_velocity          what the position loop asked of the hover controller
+  a flight over a ground (its Mission's conditions.height, `mjheli.plants.ground`) adds:
+    world/ground                             the ground: a flat plane at its height under the paths (static), GROUND_MARGIN
+                                             and their top's height over the ground beyond them
+    world/ground/contacts                    the ground's force on the helicopter at each skid contact (Arrows3D, world
+                                             frame: a contact's share of the weight, m g / LOADED_CONTACTS, draws
+                                             CONTACT_ARROW m), at every sample, none where nothing touches
+    signals/ground/height_over_ground        the skids' lowest point over the ground [m] (ground tab)
+    signals/ground/contact_force             the ground's normal force on the skids, summed [N]
+    signals/ground/ground_effect             the rotor's thrust in ground effect over free air's [ratio], 1 in free air
+    signals/ground/phase                     a take-off's or landing's phase, its index in PHASE_NAMES (steps)
 
 The blueprint (`mjheli.recording.layout`) has a panel for exactly what was logged, one unit each.
 Signals keep the state's units and frames (SI, NED, rad). Time series go out as whole columns on
@@ -63,7 +73,9 @@ from rerun.chunk import RrdReader
 from rerun.error_utils import RerunWarning
 
 from mjheli.control.guidance import path_error
+from mjheli.control.phases import PHASE_NAMES
 from mjheli.errors import RecordingError
+from mjheli.flights.touchdown import touchdown
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 from mjheli.physics.params import R50, Params
@@ -95,6 +107,7 @@ from mjheli.physics.state import (
     V,
     W,
 )
+from mjheli.plants.ground import LOADED_CONTACTS
 from mjheli.recording.files import check_target, replace_whole
 from mjheli.recording.layout import (
     APPLIED_COLOR,
@@ -129,6 +142,11 @@ _FLIGHT_COLOR, _REPLAY_COLOR = (230, 120, 40, 255), (60, 120, 255, 255)  # the f
 _GHOST_SCALE = 1.15  # a replay's airframe is drawn this much larger, as a wireframe
 _PATH_PIECES = 32  # the flight's path is shaded by time in this many pieces
 ENCODE_TIMEOUT = 60.0  # s for rerun to encode a recording in memory; a 20 s flight takes about 0.05 s
+# m of ground drawn beyond the paths each way, plus their top's height over it: the rotor disc (R = 1.5 m) stays
+# over it, and the ground under a flight high up reaches out as far as the camera looks down at it
+GROUND_MARGIN = 5.0
+GROUND_COLOR, CONTACT_COLOR = (150, 150, 135), HUES[3]  # the ground a muted grey-green, the contact forces purple
+CONTACT_ARROW = 0.5  # m drawn for one contact's share of the weight
 
 
 def new_stream() -> rr.RecordingStream:
@@ -265,8 +283,75 @@ def log_flight(
     paths = [np.array([flip_yz(*row) for row in state[:, POSITION]]) for state in states.values()]
     if flight.mission is not None:
         paths.extend(_log_mission(rec, layout, times, flight))
+    if ground_of(flight) is not None:
+        _log_ground(rec, layout, times, flight, np.vstack(paths), params)
     rr.send_blueprint(blueprint(layout, eye(np.vstack(paths)), events=bool(stopped), duration=float(time[-1])), **rec)
     return layout
+
+
+def contact_scale(params: Params) -> float:
+    """Contact-force arrow length per newton [m/N]: one of the LOADED_CONTACTS contacts' share of the
+    weight m g draws CONTACT_ARROW, whatever the helicopter."""
+    return CONTACT_ARROW * LOADED_CONTACTS / (params.m * params.g)
+
+
+def ground_of(flight: Trajectory) -> float | None:
+    """The NED height z [m] of the ground a flight flew over; None for a flight without one (no Mission, or one
+    flown in no conditions)."""
+    mission = flight.mission
+    return None if mission is None or mission.conditions is None else mission.conditions.height
+
+
+def _log_ground(rec: dict, layout: Layout, times: list, flight: Trajectory, paths: np.ndarray, params: Params) -> None:
+    """The ground under a flight: a plane at its height covering `paths` (MuJoCo world) and a margin
+    (GROUND_MARGIN), the contact forces as arrows from their points, and the ground tab's signals."""
+    mission, height = flight.mission, -ground_of(flight)  # NED z down: MuJoCo's world z up
+    layout.ground = height
+    margin = GROUND_MARGIN + float(paths[:, 2].max()) - height
+    (x0, y0), (x1, y1) = paths[:, :2].min(axis=0) - margin, paths[:, :2].max(axis=0) + margin
+    corners = [[x0, y0, height], [x1, y0, height], [x1, y1, height], [x0, y1, height]]  # counter-clockwise from above
+    rr.log("world/ground", rr.Mesh3D(vertex_positions=corners, triangle_indices=[[0, 1, 2], [0, 2, 3]],
+                                     vertex_normals=[[0.0, 0.0, 1.0]] * 4, albedo_factor=GROUND_COLOR), static=True, **rec)
+    touching = ~np.isnan(mission.contact_points[:, :, 0])  # (N, SKID_CONTACTS): which contacts each sample has
+    to_world = np.array(flip_yz(1.0, 1.0, 1.0))  # NED -> MuJoCo's world, on whole columns
+    rr.log("world/ground/contacts", rr.Arrows3D.from_fields(colors=[CONTACT_COLOR], radii=[0.025]), static=True, **rec)
+    arrows = rr.Arrows3D.columns(origins=mission.contact_points[touching] * to_world,
+                                 vectors=mission.contact_forces[touching] * to_world * contact_scale(params))
+    rr.send_columns("world/ground/contacts", indexes=times, columns=arrows.partition(touching.sum(axis=1)), **rec)
+    for name, values, title, unit, key in (
+        ("height_over_ground", mission.height_over_ground, "height of the skids' lowest point over the ground", "m",
+         "negative: pressed in"),
+        ("contact_force", mission.skid_force, "the ground's normal force on the skids, summed", "N",
+         f"the weight m g is {params.m * params.g:.0f} N"),
+        ("ground_effect", mission.ground_effect, "ground effect: thrust over free air's at equal power", "ratio", "1 in free air"),
+    ):
+        _log_series(rec, times, f"signals/ground/{name}", values, (name.replace("_", " "),), width=FLIGHT_WIDTH)
+        layout.add("ground", f"signals/ground/{name}", title, unit, key=key)
+    if mission.phase is not None:
+        _log_series(rec, times, "signals/ground/phase", [PHASE_NAMES.index(phase) for phase in mission.phase], ("phase",),
+                    width=FLIGHT_WIDTH)
+        layout.add("ground", "signals/ground/phase", "phase", "index", key=", ".join(f"{i} {name}" for i, name in enumerate(PHASE_NAMES)))
+
+
+def _ground_lines(flight: Trajectory, params: Params) -> list[str]:
+    """The description's lines on the ground and, with a take-off or a landing, its figures (`touchdown`)."""
+    ground = ground_of(flight)
+    if ground is None:
+        return []
+    lines = [f"- ground: {ground:g} m below z = 0 (grey-green plane); skid contact forces purple arrows, {contact_scale(params):.3g} "
+             f"m/N (a contact's share of the weight draws {CONTACT_ARROW:g} m); ground tab: height, load, ground effect, phase"]
+    plan = flight.mission.plan
+    if plan is None:
+        return lines
+    figures = touchdown(flight)
+    if plan.takeoff is not None:
+        lines.append("- lift-off: " + ("none" if math.isnan(figures.liftoff_time) else f"t = {figures.liftoff_time:.2f} s"))
+    if plan.landing is not None:
+        lines.append("- touchdown: none within the flight" if math.isnan(figures.touchdown_time) else
+                     f"- touchdown: t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.2f} m/s down, "
+                     f"{figures.horizontal_speed:.2f} m/s across, {figures.position_error:.2f} m from the landing point, "
+                     f"bounce {100 * figures.bounce:.1f} cm")
+    return lines
 
 
 def _log_inputs(rec: dict, layout: Layout, times: list, flight: Trajectory, params: Params) -> None:
@@ -576,6 +661,7 @@ def _markdown(flight: Trajectory, replays: list[str], stopped: dict[str, int], d
             + f"differences = {flight.plant} - replay",
             f"- inputs: commanded shown clipped to the limits +- {COMMANDED_MARGIN:g} x their range; "
             + "the raw value is `signals/inputs/<input>/commanded`",
+            *_ground_lines(flight, params),
         ]
     )
 

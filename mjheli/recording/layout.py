@@ -52,7 +52,7 @@ TINT = 0.55  # a replay's colour: this share of the way from its hue to white
 APPLIED_COLOR, COMMANDED_COLOR, LIMIT_COLOR = (55, 126, 184), (255, 127, 0), (128, 128, 128)
 FLIGHT_WIDTH, REPLAY_WIDTH, SERIES_WIDTH = 2.0, 1.0, 1.5
 DOT_EVERY, DOT_SIZE = 10, 3.0  # a replay's dots: one per 0.2 s at the controller's 20 ms, radius in points
-TABS = ("states", "inputs", "rotor", "controller", "conditions", "navigation")  # in this order, those with panels
+TABS = ("states", "inputs", "rotor", "controller", "ground", "conditions", "navigation")  # in this order, those with panels
 COMMANDED_MARGIN = 1.0  # commanded inputs are shown clipped to the limits widened by this many ranges each way
 LEGEND = rrb.PlotLegend(visible=False)
 TIME_MARGIN = 0.05  # the time axis runs this share past the flight's end, so that its last label shows
@@ -92,6 +92,7 @@ class Layout:
     def __init__(self) -> None:
         self.tabs: dict[str, dict[str, list[Panel]]] = {}
         self.hold = False  # a hold was flown: its path seen from above gets a view (entity "hold")
+        self.ground: float | None = None  # MuJoCo world z [m] of a ground flown over: the 3D view's grid lies on it
 
     def add(self, tab: str, origin: str, name: str, unit: str, *, key: str = "", below: str | None = None,
             hidden: tuple[str, ...] = ()) -> None:
@@ -132,6 +133,11 @@ def stacked(count: int) -> list[tuple[int, int]]:
     return [(int(start), int(stop)) for start, stop in itertools.pairwise(ends)]
 
 
+def _grid(ground: float | None) -> rrb.archetypes.LineGrid3D | None:
+    """The 3D view's grid on the ground at world z `ground` [m], or the viewer's own (at z = 0) without a ground."""
+    return None if ground is None else rrb.archetypes.LineGrid3D(plane=rr.components.Plane3D((0.0, 0.0, 1.0), ground))
+
+
 def blueprint(layout: Layout, camera: rrb.EyeControls3D, events: bool, duration: float) -> rrb.Blueprint:
     """The description above the 3D view (and the events, if any) beside the tabs of `layout`; every
     time axis shows 0 to `duration` [s] and a margin, and they zoom together."""
@@ -154,7 +160,7 @@ def blueprint(layout: Layout, camera: rrb.EyeControls3D, events: bool, duration:
 
     tabs = [arranged(tab) for tab in TABS if tab in layout.tabs]
     left = [rrb.TextDocumentView(origin="description", name="description"),
-            rrb.Spatial3DView(origin="world", name="3D", eye_controls=camera)]
+            rrb.Spatial3DView(origin="world", name="3D", eye_controls=camera, line_grid=_grid(layout.ground))]
     shares = [2, 3]
     if layout.hold:
         left.append(rrb.Spatial2DView(origin="hold", name="hold, from above: true path, north up [m]"))
