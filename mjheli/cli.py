@@ -56,7 +56,7 @@ from mjheli.flights.flight import (
 from mjheli.flights.mission import check_above_ground, controller_for, fly_mission
 from mjheli.flights.scenario_table import format_table, run_scenarios
 from mjheli.flights.scenarios import SCENARIOS
-from mjheli.flights.touchdown import touchdown
+from mjheli.flights.touchdown import summary_lines
 from mjheli.physics.compiled import compile_notice
 from mjheli.physics.params import R50, Params, load_params
 from mjheli.physics.state import POSITION, STATE_NAMES
@@ -643,7 +643,7 @@ def _fly(args: argparse.Namespace) -> int:
         length = float(waypoints.leg_lengths.sum())
         share = path_progress(trajectory.state[:, POSITION], waypoints) / length
         lines.append(f"  path completed: {format_share(share)} of {length:g} m at up to {waypoints.speed:g} m/s")
-    elif plan is None:  # a take-off or a landing has its own figures (touchdown_lines)
+    elif plan is None:  # a take-off or a landing has its own figures (summary_lines)
         hover = time_to_hover(trajectory)
         lines.append(f"  time to hover: {'never' if hover is None else f'{hover:.2f} s'}"
                      + (f" (report: {scenario.report_time_s:g} s)" if scenario else ""))
@@ -659,7 +659,7 @@ def _fly(args: argparse.Namespace) -> int:
     if trajectory.mission is not None:
         lines.extend(mission_lines(trajectory, args))
     if plan is not None:
-        lines.extend(touchdown_lines(trajectory))
+        lines.extend(f"  {line}" for line in summary_lines(trajectory))
     _print("\n".join(lines))  # before the file and any viewer, so that neither can keep it back
     if target is None:
         return 0
@@ -823,26 +823,6 @@ def mission_lines(trajectory, args: argparse.Namespace) -> list[str]:
         what = "hold error" if len(mission.waypoints) == 1 else "cross-track error"
         lines.append(f"  {what}: 95th percentile {np.percentile(error, 95):.2f} m, largest {error.max():.2f} m "
                      f"(horizontal, true position)")
-    return lines
-
-
-def touchdown_lines(trajectory) -> list[str]:
-    """The summary lines of a take-off and a landing (`mjheli.flights.touchdown`)."""
-    figures = touchdown(trajectory)
-    lines = []
-    if trajectory.mission.plan.takeoff is not None:
-        lift = "none" if math.isnan(figures.liftoff_time) else f"at t = {figures.liftoff_time:.2f} s"
-        lines.append(f"  lift-off: {lift}")
-    if trajectory.mission.plan.landing is not None:
-        if math.isnan(figures.touchdown_time):
-            lines.append("  touchdown: none within the flight (fly longer: --duration)")
-        else:
-            lines.append(f"  touchdown: at t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.2f} m/s down, "
-                         f"{figures.horizontal_speed:.2f} m/s horizontal, {figures.position_error:.2f} m from the landing point; "
-                         f"bounce {100 * figures.bounce:.1f} cm")
-    if not math.isnan(figures.ground_roll):
-        lines.append(f"  on the ground: largest roll {math.degrees(figures.ground_roll):.2f} deg, "
-                     f"largest pitch {math.degrees(figures.ground_pitch):.2f} deg")
     return lines
 
 

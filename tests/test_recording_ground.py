@@ -13,7 +13,7 @@ import pytest
 from mjheli.conditions.flight_conditions import Conditions
 from mjheli.control.phases import PHASE_NAMES, SKID_DEPTH, FlightPlan, Landing, TakeOff, resting_state
 from mjheli.flights.mission import controller_for, fly_mission
-from mjheli.flights.touchdown import touchdown
+from mjheli.flights.touchdown import summary_lines, touchdown
 from mjheli.physics.frames import flip_yz
 from mjheli.physics.params import MODEL_DIR, load_params
 from mjheli.physics.state import POSITION
@@ -39,7 +39,8 @@ def takeoff():
 
 @pytest.fixture(scope="module")
 def recorded(takeoff, tmp_path_factory):
-    path = save_recording(takeoff, None, tmp_path_factory.mktemp("rrd") / "takeoff.rrd", params=PARAMS)
+    summary = "\n".join(["mjheli fly: a take-off", *(f"  {line}" for line in summary_lines(takeoff))])  # as the command gives it
+    path = save_recording(takeoff, None, tmp_path_factory.mktemp("rrd") / "takeoff.rrd", description=summary, params=PARAMS)
     return path, read_columns(path)
 
 
@@ -119,8 +120,9 @@ def test_the_description_gives_the_ground_and_the_take_offs_figures(takeoff, rec
     _, columns = recorded
     text = columns[("/description", "TextDocument:text")][1][-1][0]
     assert f"- ground: 10 m below z = 0 (grey-green plane); skid contact forces purple arrows, {contact_scale(PARAMS):.3g} m/N" in text
-    assert f"- lift-off: t = {touchdown(takeoff).liftoff_time:.2f} s" in text
+    assert f"- lift-off: at t = {touchdown(takeoff).liftoff_time:.2f} s" in text
     assert "- touchdown: none within the flight" in text
+    assert text.count("lift-off") == 1  # once: from the summary, not again from the recording
 
 
 def test_rerun_verifies_the_recording(recorded):

@@ -65,3 +65,23 @@ def touchdown(trajectory: Trajectory) -> Touchdown:
         liftoff, float(trajectory.time[first]), max(v[2] for v in velocities), max(float(np.hypot(*v[:2])) for v in velocities),
         error, max(float(mission.height_over_ground[first:].max()), 0.0), roll, pitch,
     )
+
+
+def summary_lines(trajectory: Trajectory) -> list[str]:
+    """The take-off's and the landing's figures as the summary of a flight prints them, a line each."""
+    figures = touchdown(trajectory)
+    plan = trajectory.mission.plan
+    lines = []
+    if plan.takeoff is not None:
+        lines.append("lift-off: " + ("none" if math.isnan(figures.liftoff_time) else f"at t = {figures.liftoff_time:.2f} s"))
+    if plan.landing is not None:
+        if math.isnan(figures.touchdown_time):
+            lines.append("touchdown: none within the flight (fly longer: --duration)")
+        else:
+            lines.append(f"touchdown: at t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.2f} m/s down, "
+                         f"{figures.horizontal_speed:.2f} m/s horizontal, {figures.position_error:.2f} m from the landing point; "
+                         f"bounce {100 * figures.bounce:.1f} cm")
+    if not math.isnan(figures.ground_roll):
+        lines.append(f"on the ground: largest roll {math.degrees(figures.ground_roll):.2f} deg, "
+                     f"largest pitch {math.degrees(figures.ground_pitch):.2f} deg")
+    return lines

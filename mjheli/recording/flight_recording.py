@@ -75,7 +75,6 @@ from rerun.error_utils import RerunWarning
 from mjheli.control.guidance import path_error
 from mjheli.control.phases import PHASE_NAMES
 from mjheli.errors import RecordingError
-from mjheli.flights.touchdown import touchdown
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.frames import body_to_earth, euler_to_quaternion, flip_yz, quaternion_ned_to_mujoco, quaternion_to_euler, rotate
 from mjheli.physics.params import R50, Params
@@ -334,23 +333,13 @@ def _log_ground(rec: dict, layout: Layout, times: list, flight: Trajectory, path
 
 
 def _ground_lines(flight: Trajectory, params: Params) -> list[str]:
-    """The description's lines on the ground and, with a take-off or a landing, its figures (`touchdown`)."""
+    """The description's line on the ground's entities (a take-off's and a landing's figures come in the
+    command's summary, `mjheli.flights.touchdown.summary_lines`)."""
     ground = ground_of(flight)
     if ground is None:
         return []
     lines = [f"- ground: {ground:g} m below z = 0 (grey-green plane); skid contact forces purple arrows, {contact_scale(params):.3g} "
              f"m/N (a contact's share of the weight draws {CONTACT_ARROW:g} m); ground tab: height, load, ground effect, phase"]
-    plan = flight.mission.plan
-    if plan is None:
-        return lines
-    figures = touchdown(flight)
-    if plan.takeoff is not None:
-        lines.append("- lift-off: " + ("none" if math.isnan(figures.liftoff_time) else f"t = {figures.liftoff_time:.2f} s"))
-    if plan.landing is not None:
-        lines.append("- touchdown: none within the flight" if math.isnan(figures.touchdown_time) else
-                     f"- touchdown: t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.2f} m/s down, "
-                     f"{figures.horizontal_speed:.2f} m/s across, {figures.position_error:.2f} m from the landing point, "
-                     f"bounce {100 * figures.bounce:.1f} cm")
     return lines
 
 
