@@ -29,6 +29,7 @@ from mjheli.conditions.flight_conditions import (
     Turbulence,
     Wind,
 )
+from mjheli.conditions.sensor_faults import load_faults, parse_fault
 from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import SEVERITY_W20
@@ -274,6 +275,20 @@ def _sensors(text: str) -> SensorSpec:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _fault(text: str):
+    try:
+        return parse_fault(text)
+    except MjheliError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _fault_file(text: str):
+    try:
+        return load_faults(text)
+    except MjheliError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _servos(text: str) -> Servos:
     parts = text.split(",")
     if len(parts) != 2:
@@ -383,6 +398,12 @@ def _parser() -> argparse.ArgumentParser:
                         help="fly a mission file (models/missions/*.toml: take-off, path, hold, land) instead of --takeoff, "
                         "--land, --hold, --waypoints and --square")
     limits = GuidanceLimits()
+    faults = fly.add_argument_group("sensor faults (mjheli.conditions.sensor_faults; they need --sensors)")
+    faults.add_argument("--fault", type=_fault, action="append", default=[], metavar="CHANNEL=KIND[:SIZE]@START[:END]",
+                        help="a sensor fault, repeatable: e.g. gyro_p=stuck@12, gps=dropout@20:35, compass=bias:0.3@15")
+    faults.add_argument("--faults", type=_fault_file, default=(), metavar="FILE.toml", help="the [[fault]] tables of a file")
+    faults.add_argument("--no-accommodation", action="store_true",
+                        help="detect and log faults, but exclude no sensor and keep holding position")
     real.add_argument("--limit", type=_limit, action=_NamedValues, metavar="NAME=VALUE",
                       help="a limit of the reference motion along the path, repeatable: "
                       + ", ".join(f"{name} (default {getattr(limits, name):g} {unit})" for name, unit in LIMIT_UNITS.items()))
@@ -498,6 +519,10 @@ def _fly(args: argparse.Namespace) -> int:
         if waypoints is not None and waypoints.turn_time >= duration:
             raise InputError(f"argument --turn-at: the turn at t = {waypoints.turn_time:g} s begins after the flight's "
                              f"{duration:g} s: turn earlier, or fly longer (--duration)")
+        faults = (*args.fault, *args.faults)
+        if (faults or args.no_accommodation) and (args.sensors is None or args.sensors.ideal):
+            raise InputError(f"argument {'--no-accommodation' if not faults else '--fault'}: faults act on the readings the "
+                             "navigation filter takes, and ideal sensors run none: give --sensors (e.g. rtk)")
     except MjheliError as error:
         args.parser.error(str(error))
     own = None if args.controller is None else _controller(args)
@@ -538,7 +563,7 @@ def _fly(args: argparse.Namespace) -> int:
                 trajectory = fly_mission(plant, own or controller_for(design, params, sensors), start, duration,
                                          conditions=conditions or Conditions(height=args.height), sensors=sensors,
                                          sensor_seed=args.sensor_seed, waypoints=None if plan is not None else waypoints,
-                                         plan=plan, scenario=case)
+                                         plan=plan, scenario=case, faults=faults, accommodate=not args.no_accommodation)
     except MjheliError as error:
         print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
         if target is not None:
@@ -733,6 +758,11 @@ def mission_lines(trajectory, args: argparse.Namespace) -> list[str]:
         what = "hold error" if len(mission.waypoints) == 1 else "cross-track error"
         lines.append(f"  {what}: 95th percentile {np.percentile(error, 95):.2f} m, largest {error.max():.2f} m "
                      f"(horizontal, true position)")
+    if mission.faults:
+        lines.append("  faults: " + ", ".join(fault.label for fault in mission.faults))
+    for event in mission.events:
+        delay = "" if math.isnan(event.delay) else f" ({event.delay:.2f} s after the onset)"
+        lines.append(f"  event at t = {event.time:.2f} s: {event.text}{delay}")
     return lines
 
 

@@ -18,7 +18,9 @@ tables (about a minute) between `<!-- paper start -->` and `<!-- paper end -->`,
 in docs/model.md, and its figure to docs/figures/paper_cases.png. It always writes the shipped PPO
 policy's training record (scripts/train_ppo.py) between `<!-- ppo start -->` and `<!-- ppo end -->`;
 with --landing it flies scripts/landing.py's judged take-offs and landings (about 10 min) and
-writes their table between `<!-- landing start -->` and `<!-- landing end -->`.
+writes their table between `<!-- landing start -->` and `<!-- landing end -->`; with --faults it flies
+scripts/faults.py's sensor faults (about an hour on 2 cores) and writes its table between
+`<!-- faults start -->` and `<!-- faults end -->`.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -54,6 +56,7 @@ POSITION_START, POSITION_END = "<!-- position start -->", "<!-- position end -->
 PAPER_START, PAPER_END = "<!-- paper start -->", "<!-- paper end -->"
 PPO_START, PPO_END = "<!-- ppo start -->", "<!-- ppo end -->"
 LANDING_START, LANDING_END = "<!-- landing start -->", "<!-- landing end -->"
+FAULTS_START, FAULTS_END = "<!-- faults start -->", "<!-- faults end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -195,7 +198,8 @@ def ppo_block() -> str:
 
 
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
-        campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False, landing: bool = False) -> str:
+        campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False, landing: bool = False,
+        faults: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
     it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
     `flight_id`, the comparison with the identified R-50."""
@@ -206,6 +210,9 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         _rewrite(readme, position_block(), POSITION_START, POSITION_END)
     if landing:
         _rewrite(readme, _script("landing").table(), LANDING_START, LANDING_END)
+    if faults:
+        module = _script("faults")
+        _rewrite(readme, module.table(module.run()), FAULTS_START, FAULTS_END)
     if paper:
         block = paper_block()
         _rewrite(readme, block, PAPER_START, PAPER_END)
@@ -248,9 +255,10 @@ def main(argv=None) -> None:
                         help="also fly the default campaign with N flights per design and write its table and figures")
     parser.add_argument("--landing", action="store_true",
                         help="also fly scripts/landing.py's judged take-offs and landings and write their table")
+    parser.add_argument("--faults", action="store_true", help="also fly scripts/faults.py's sensor faults and write their table")
     args = parser.parse_args(argv)
     print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper,
-              args.landing))
+              args.landing, args.faults))
 
 
 if __name__ == "__main__":

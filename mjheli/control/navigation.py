@@ -27,6 +27,10 @@ Each controller sample k (`update`):
 
 Each fusion is Sola 6.1 (eqs. 274-276, the covariance in Joseph form, eq. 276's remark), the error
 injected into the nominal state (6.2, eq. 282) and the error's covariance reset (6.3, eqs. 284-287).
+A `gate` (`mjheli.control.fault_detection.FaultMonitor.gate`) sees each new compass sample's and each fix's
+innovation and its covariance S = H P H' + R before they are fused and may refuse them (a sensor found faulty);
+a compass that reads NaN (no data, `mjheli.conditions.sensor_faults`) is never fused. A sample flown again
+after a late fix keeps the decision taken when it came.
 A figure of zero in the sensor file is floored: white measurement noises at `MEASUREMENT_FLOOR` of their
 unit (the update would divide by zero), a 1-sigma of zero starts that error at exactly zero.
 """
@@ -112,6 +116,11 @@ def _markov_step(sigma: float, tau: float, dt: float) -> tuple[float, float]:
     return math.exp(-dt / tau), -(sigma**2) * math.expm1(-2.0 * dt / tau)
 
 
+def innovation_covariance(covariance: np.ndarray, H: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """S = H P H' + R (Sola eq. 274's denominator)."""
+    return H @ covariance @ H.T + noise
+
+
 def _floored(sigma: float) -> float:
     """The variance of a white measurement noise, at least `MEASUREMENT_FLOOR` squared."""
     return max(sigma, MEASUREMENT_FLOOR) ** 2
@@ -125,6 +134,7 @@ class _Sample:
     reading: Reading
     nominal: np.ndarray  # p, v, q, b_g, b_a, d, d_c (20)
     covariance: np.ndarray  # (19, 19)
+    compass_fused: bool = True  # whether its compass reading was fused
 
 
 class NavigationFilter:
@@ -133,12 +143,17 @@ class NavigationFilter:
 
     After an update, `position`, `velocity` (NED), `quaternion`, `euler`, `gyro_bias`, `accel_bias`,
     `gps_drift`, `compass_drift` are the estimates at the reading's time and `covariance` the error
-    state's (`ERROR_NAMES`); `rates` is the last gyro reading less the bias estimate."""
+    state's (`ERROR_NAMES`); `rates` is the last gyro reading less the bias estimate.
 
-    def __init__(self, spec: SensorSpec, g: float, dt: float):
+    `gate(sensor, time, innovation, S)`, if given, is asked before each fusion of a new compass sample
+    (sensor "compass") and of a new fix ("gps", its innovation position then velocity) at the reading's
+    time, and fuses it only if it answers True."""
+
+    def __init__(self, spec: SensorSpec, g: float, dt: float, gate=None):
         if not isinstance(spec, SensorSpec):
             raise InputError(f"spec must be a SensorSpec (see mjheli.conditions.sensors.sensor_spec), got {type(spec).__name__}")
         self.spec, self.g, self.dt = spec, float(g), float(dt)
+        self.gate = gate
         self._gravity = np.array([0.0, 0.0, self.g])
         self._a_gps, q_h = _markov_step(spec.gps_horizontal_drift, spec.gps_drift_time, self.dt)
         q_v = _markov_step(spec.gps_vertical_drift, spec.gps_drift_time, self.dt)[1]
@@ -200,7 +215,7 @@ class NavigationFilter:
         if abs(reading.time - index * self.dt) > 1e-9:
             raise InputError(f"navigation updated at t = {reading.time!r} s, but the next sample is t = {index * self.dt:.6g} s: "
                              "update it with every sample's reading, and make a new filter for a new flight")
-        self._samples.append(self._flown(last, index, reading))
+        self._samples.append(self._flown(last, index, reading, None))
         if abs(reading.gps_fix_time - self._fix_time) > 1e-9:
             self._fuse_fix(reading)
 
@@ -235,11 +250,22 @@ class NavigationFilter:
         self._samples.append(_Sample(0, reading, nominal, covariance))
         self._fix_time = float(reading.gps_fix_time)
 
-    def _flown(self, previous: _Sample, index: int, reading: Reading) -> _Sample:
-        """The sample `index` from the one before: propagated on its reading, then the compass fused."""
+    def _flown(self, previous: _Sample, index: int, reading: Reading, fused: bool | None) -> _Sample:
+        """The sample `index` from the one before: propagated on its reading, then the compass fused if `fused`
+        (None: a new sample, whose compass is fused if it has data and the gate lets it)."""
         nominal, covariance = self._propagate(previous.nominal, previous.covariance, reading)
-        nominal, covariance = self._fuse_compass(nominal, covariance, float(reading.heading))
-        return _Sample(index, reading, nominal, covariance)
+        heading = float(reading.heading)
+        new = fused is None
+        if new:
+            fused = not math.isnan(heading)
+        if fused:
+            H, innovation = self._compass_innovation(nominal, heading)
+            noise = np.array([[self._compass_variance]])
+            if new and self.gate is not None:
+                fused = bool(self.gate("compass", reading.time, innovation, innovation_covariance(covariance, H, noise)))
+            if fused:
+                nominal, covariance = self._fuse(nominal, covariance, H, innovation, noise)
+        return _Sample(index, reading, nominal, covariance, fused)
 
     def _propagate(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading):
         """Sola eq. 260 (nominal) and 269-270 (error covariance, P <- F_x P F_x' + Q_i) over one sample."""
@@ -279,8 +305,9 @@ class NavigationFilter:
             covariance[BIAS_ACCEL, BIAS_ACCEL] += deficit * np.outer(along, along)
         return following, covariance
 
-    def _fuse_compass(self, nominal: np.ndarray, covariance: np.ndarray, heading: float):
-        """The compass reads psi(q) + d_c + white noise; H from d psi / d dtheta with R_true = R (I + [dtheta]_x)."""
+    @staticmethod
+    def _compass_innovation(nominal: np.ndarray, heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """(H, innovation) of the compass: it reads psi(q) + d_c + white noise; H from d psi / d dtheta with R_true = R (I + [dtheta]_x)."""
         R = rotation(nominal[6:10])
         psi = math.atan2(R[1, 0], R[0, 0])
         H = np.zeros((1, N_ERRORS))
@@ -288,8 +315,7 @@ class NavigationFilter:
         H[0, TILT_Y] = scale * (R[1, 0] * R[0, 2] - R[0, 0] * R[1, 2])
         H[0, HEADING] = scale * (R[0, 0] * R[1, 1] - R[1, 0] * R[0, 1])
         H[0, DRIFT_COMPASS] = 1.0
-        innovation = np.array([math.remainder(heading - psi - nominal[19], 2.0 * math.pi)])
-        return self._fuse(nominal, covariance, H, innovation, np.array([[self._compass_variance]]))
+        return H, np.array([math.remainder(heading - psi - nominal[19], 2.0 * math.pi)])
 
     def _fuse_fix(self, reading: Reading) -> None:
         """The delayed update: fuse the fix at the sample it describes and fly the samples since again."""
@@ -304,16 +330,20 @@ class NavigationFilter:
         H[3:6, V] = np.eye(3)
         nominal = first.nominal
         innovation = np.r_[reading.gps_position - nominal[0:3] - nominal[16:19], reading.gps_velocity - nominal[3:6]]
+        self._fix_time = float(reading.gps_fix_time)
+        if self.gate is not None and not self.gate("gps", reading.time, innovation,
+                                                   innovation_covariance(first.covariance, H, self._gps_variance)):
+            return
         first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance)
         for i in range(1, len(self._samples)):
-            self._samples[i] = self._flown(self._samples[i - 1], self._samples[i].index, self._samples[i].reading)
-        self._fix_time = float(reading.gps_fix_time)
+            self._samples[i] = self._flown(self._samples[i - 1], self._samples[i].index, self._samples[i].reading,
+                                           self._samples[i].compass_fused)
 
     @staticmethod
     def _fuse(nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray):
         """Sola eqs. 274-276 (Joseph form, which holds for any gain), 282 (injection) and 284-287 (reset),
         the horizontal accelerometer biases as consider states (`CONSIDERED`)."""
-        S = H @ covariance @ H.T + noise
+        S = innovation_covariance(covariance, H, noise)
         K = np.linalg.solve(S, H @ covariance).T
         K[CONSIDERED] = 0.0
         error = K @ innovation

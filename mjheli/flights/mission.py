@@ -23,10 +23,22 @@ phases override the collective on the ground and are recorded per sample with th
 the ground, the skids' load and the ground effect (`mjheli.flights.trajectory.Mission`).
 
 With `Conditions()`, ideal sensors and no waypoints it flies exactly what `fly` flies.
+
+Sensor faults (`mjheli.conditions.sensor_faults`) act on each reading after the sensors; with real
+sensors a `mjheli.control.fault_detection.FaultMonitor` tests the readings and the filter's
+innovations and, accommodating, excludes the sensor it finds faulty. An IMU axis without data (or
+excluded) is read as what the loop knows of it instead: accommodating, a rate from the hover
+controller's model-based predictor (its x^(k|k-1), built-in designs; others: the filter's last rate)
+or the specific force of unaccelerated flight in the estimated attitude; without accommodation the
+axis's last valid value, as a driver that does not check its data would hold it. When the filter no
+longer knows its position to `POSITION_SIGMA_LIMIT` the position loop asks for no velocity and feeds
+back no position. The monitor's events are recorded with their delays since the fault's onset.
+Without faults, and while the monitor finds nothing, every float is as without it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -34,12 +46,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mjheli.conditions.flight_conditions import Conditions, GustStream, ServoBank, air_at, turbulence_warning
-from mjheli.conditions.sensors import Sensors, SensorSpec
+from mjheli.conditions.sensor_faults import FaultInjector
+from mjheli.conditions.sensors import Reading, Sensors, SensorSpec
 from mjheli.control.controller import SAMPLE_TIME, HoverController
 from mjheli.control.design import ControllerDesign, make_design, with_noise
+from mjheli.control.fault_detection import IMU_CHANNELS, FaultEvent, FaultMonitor
 from mjheli.control.guidance import Guidance, Waypoints
 from mjheli.control.interface import OBSERVATION_NAMES, checked_controller, command_of, controller_name
-from mjheli.control.navigation import NavigationFilter
+from mjheli.control.navigation import NavigationFilter, rotation
 from mjheli.control.phases import FlightPlan, Phases, skid_height
 from mjheli.control.trim import trim
 from mjheli.errors import ConditionsWarning, GroundError, InputError
@@ -180,10 +194,55 @@ def _check_start(plant: Plant, start: np.ndarray, ground: float, plan: FlightPla
                          "mjheli.control.phases.resting_state")
 
 
+def _imu_known(reading: Reading, monitor: FaultMonitor, last_valid: dict, navigation: NavigationFilter, controller,
+               g: float) -> Reading:
+    """The reading with each IMU axis that has no data or is excluded replaced by what the loop knows of it (see the module
+    docstring); `last_valid` keeps each field's newest values with data."""
+    fields = {name: np.array(getattr(reading, name), dtype=float) for name in ("gyro", "gyro_mean", "accel", "accel_mean")}
+    for axis, channel in enumerate(IMU_CHANNELS):
+        kind, i = ("gyro", axis) if axis < 3 else ("accel", axis - 3)
+        missing = math.isnan(fields[kind][i])
+        if not (missing or (monitor.accommodate and channel in monitor.excluded)):
+            continue
+        if monitor.accommodate:
+            if kind == "gyro":
+                if isinstance(controller, HoverController):
+                    predicted = controller.estimate[controller.estimate_names.index(("p", "q", "r")[i])]
+                else:
+                    predicted = navigation.rates[i]
+                value = float(predicted + navigation.gyro_bias[i])
+            else:
+                value = float(rotation(navigation.quaternion).T[i, 2] * -g + navigation.accel_bias[i])
+            fields[kind][i] = fields[f"{kind}_mean"][i] = value
+        else:
+            for name in (kind, f"{kind}_mean"):
+                fields[name][i] = last_valid[name][i]
+    for name, values in fields.items():
+        last_valid[name] = values.copy()
+    if all(np.array_equal(values, getattr(reading, name)) for name, values in fields.items()):
+        return reading
+    return dataclasses.replace(reading, **{name: _read_only(values) for name, values in fields.items()})
+
+
+def _read_only(vector: np.ndarray) -> np.ndarray:
+    vector.flags.writeable = False
+    return vector
+
+
+def _with_delays(events: list[FaultEvent], faults) -> tuple[FaultEvent, ...]:
+    """Each event with its delay since the onset of the latest fault begun by then (nan before any: a false alarm)."""
+    timed = []
+    for event in events:
+        begun = [fault.start for fault in faults if fault.start <= event.time + 1e-9]
+        timed.append(event.with_delay(event.time - max(begun)) if begun else event)
+    return tuple(timed)
+
+
 def fly_mission(
     plant: Plant, controller, initial_state, duration: float = 30.0, *,
     conditions: Conditions = STILL, sensors: SensorSpec = IDEAL, sensor_seed: int = 0,
     waypoints: Waypoints | None = None, plan: FlightPlan | None = None, scenario: int | None = None,
+    faults=(), accommodate: bool = True,
 ) -> Trajectory:
     """Closed-loop flight in `conditions` with `sensors`, optionally guided through `waypoints` or
     flown by a `plan` (take-off, path, hold, landing; it starts from `mjheli.control.phases.resting_state`
@@ -191,7 +250,9 @@ def fly_mission(
     rows at t = 0, 20 ms, ..., duration, with a `Mission` record of the wind, the sensors, the
     servos and the path. Plant errors propagate as in `fly`. Any other `mjheli.control.interface.
     Controller` is given the observation (OBSERVATION_NAMES) from the truth with ideal sensors and
-    from the navigation filter otherwise, and its command is clipped to the limits (no waypoints)."""
+    from the navigation filter otherwise, and its command is clipped to the limits (no waypoints).
+    `faults` (`mjheli.conditions.sensor_faults.SensorFault`) act on the sensors, which must then be real;
+    `accommodate` False runs the fault tests without excluding anything."""
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     if plan is not None:
         if waypoints is not None:
@@ -211,7 +272,14 @@ def fly_mission(
         warnings.warn(inconsistent, ConditionsWarning, stacklevel=2)
     gusts = GustStream(conditions, SAMPLE_TIME, span=2.0 * params.R)
     reader = Sensors(sensors, seed=sensor_seed, dt=SAMPLE_TIME)
-    navigation = NavigationFilter(sensors, params.g, SAMPLE_TIME)
+    faults = tuple(faults)
+    if faults and sensors.ideal:
+        raise InputError("sensor faults act on the readings the navigation filter takes, and ideal sensors run none: "
+                         "give real sensors (e.g. the rtk preset)")
+    injector = FaultInjector(faults, sensors, sensor_seed, SAMPLE_TIME)
+    monitor = FaultMonitor(sensors, SAMPLE_TIME, accommodate=accommodate)
+    navigation = NavigationFilter(sensors, params.g, SAMPLE_TIME, gate=monitor.gate)
+    last_valid: dict[str, np.ndarray] = {}
     limits = controller.spec.input_limits if builtin else params.input_limits
     resting = controller.spec.model.operating_inputs if builtin else trim(params).inputs
     servos = None if conditions.servos is None else ServoBank(conditions.servos, limits, resting)
@@ -250,8 +318,11 @@ def fly_mission(
         mean_rates, mean_force = (state[RATES], force) if row == 0 else imu_means(previous, state, params.g, SAMPLE_TIME)
         previous = state
         carried = np.r_[reader.gyro_bias, reader.accel_bias, reader.gps_drift, reader.compass_drift]
-        reading = reader.read(row * SAMPLE_TIME, state[POSITION], velocity_ned, state[EULER], state[RATES], force, mean_rates,
-                              mean_force)
+        reading = injector.apply(reader.read(row * SAMPLE_TIME, state[POSITION], velocity_ned, state[EULER], state[RATES], force,
+                                             mean_rates, mean_force))
+        if not sensors.ideal:
+            monitor.check(reading)
+            reading = _imu_known(reading, monitor, last_valid, navigation, controller, params.g)
         if sensors.ideal:
             measurement, attitude, position = state[MEASURED], (phi, theta, psi), reading.gps_position
             observation = state[: len(OBSERVATION_NAMES)].copy()
@@ -271,7 +342,8 @@ def fly_mission(
             phase_names.append(guide.phase)
         elif guidance is not None:
             reference = guidance.reference(row * SAMPLE_TIME)
-            asked = guidance.velocity(reference, position)
+            if sensors.ideal or monitor.position_known(row * SAMPLE_TIME, covariance):
+                asked = guidance.velocity(reference, position)
         if reference is not None:
             target = reference.position
             fed[:3] -= _to_body(*attitude, asked)
@@ -320,6 +392,7 @@ def fly_mission(
         navigation=None if sensors.ideal else arrays["navigation"],
         navigation_covariance=None if sensors.ideal else arrays["navigation_covariance"], sensor_errors=arrays["sensor_errors"],
         sensors=sensors.source or ("ideal" if sensors.ideal else "set in Python"), conditions=conditions,
+        faults=faults, events=_with_delays(monitor.events, faults),
     )
     return Trajectory(
         time=np.arange(n_rows) * SAMPLE_TIME, state=arrays["state"].reshape(n_rows, N_STATES), commanded=arrays["commanded"],

@@ -58,3 +58,5 @@ class Mission:
     ground_effect: np.ndarray  # (N,) the rotor's thrust in ground effect over that in free air at equal power, 1 / k of (18.4)
     phase: tuple[str, ...] | None  # (N,) the phase of mjheli.control.phases.PHASE_NAMES flown; None without a take-off or landing
     plan: object = None  # the mjheli.control.phases.FlightPlan flown, None without a take-off or landing
+    faults: tuple = ()  # the mjheli.conditions.sensor_faults.SensorFault injected
+    events: tuple = ()  # what the fault monitor found (mjheli.control.fault_detection.FaultEvent), in time order

@@ -7,7 +7,8 @@ flew it (`mjheli.plants.registry.PLANTS`: "mujoco", "reference"): the closed-loo
 replays of its inputs on other plants. Entities, with <plant> that name:
 
     description                              markdown summary of the run (static)
-    events                                   where a replay stopped following the flight (TextLog)
+    events                                   where a replay stopped following the flight, and what the
+                                             fault monitor found (TextLog)
     world                                    RIGHT_HAND_Z_UP (static)
     world/<plant>                            pose of that plant's helicopter
     world/<plant>/body, /boom, /label        airframe and the plant's name (static, FLU)
@@ -32,6 +33,7 @@ replays of its inputs on other plants. Entities, with <plant> that name:
                                              truth; the accelerometer's specific force (sensors
                                              that are not ideal)
     signals/navigation/<quantity>/{estimated,true}  the navigation filter (sensors that are not ideal)
+    signals/faults/<channel>                 1 while an injected sensor fault acts on that channel, else 0
     world/path/waypoints, world/path/target  the path to fly and the reference point on it (waypoints)
     world/path/hold_error                    a hold's circle of the 95th percentile horizontal error
     signals/guidance/hold/{distance,p95}     a hold's horizontal distance from the point, and its 95th percentile
@@ -249,12 +251,15 @@ def log_flight(
                             STATE_NAMES[indices], f"{flight.plant} - {model}")
                 layout.add("states", f"signals/difference/{group}", f"{title}, {flight.plant} - {model}", unit,
                            key=series_key(STATE_NAMES[indices]), below=f"signals/{group}")
-    if stopped:
+    notes = [(time[rows], _stop_note(name, time, rows)) for name, rows in stopped.items()]
+    if flight.mission is not None:
+        notes += [(event.time, event.text + ("" if math.isnan(event.delay) else f" ({event.delay:.2f} s after the onset)"))
+                  for event in flight.mission.events]
+    if notes:
         rr.send_columns(
             "events",
-            indexes=[rr.TimeColumn(TIMELINE, duration=[time[rows] for rows in stopped.values()])],
-            columns=rr.TextLog.columns(text=[_stop_note(name, time, rows) for name, rows in stopped.items()],
-                                       level=[rr.TextLogLevel.WARN] * len(stopped)),
+            indexes=[rr.TimeColumn(TIMELINE, duration=[when for when, _ in notes])],
+            columns=rr.TextLog.columns(text=[text for _, text in notes], level=[rr.TextLogLevel.WARN] * len(notes)),
             **rec,
         )
 
@@ -265,7 +270,7 @@ def log_flight(
     paths = [np.array([flip_yz(*row) for row in state[:, POSITION]]) for state in states.values()]
     if flight.mission is not None:
         paths.extend(_log_mission(rec, layout, times, flight))
-    rr.send_blueprint(blueprint(layout, eye(np.vstack(paths)), events=bool(stopped), duration=float(time[-1])), **rec)
+    rr.send_blueprint(blueprint(layout, eye(np.vstack(paths)), events=bool(notes), duration=float(time[-1])), **rec)
     return layout
 
 
@@ -341,6 +346,10 @@ def _log_mission(rec: dict, layout: Layout, times: list, flight: Trajectory) -> 
             layout.add("conditions", f"signals/sensors/{name}", name.replace("_", " "), unit,
                        key=series_key(names, "" if truth is None else "measured, true lighter"))
         _log_navigation(rec, layout, times, mission, state, true_ned)
+    for channel in dict.fromkeys(fault.channel for fault in mission.faults):
+        acting = [any(fault.active(t) for fault in mission.faults if fault.channel == channel) for t in flight.time]
+        _log_series(rec, times, f"signals/faults/{channel}", np.array(acting, dtype=float)[:, None], (channel,), "fault acting")
+        layout.add("conditions", f"signals/faults/{channel}", f"fault on {channel}", "1", key=series_key((channel,)))
     if mission.waypoints is None:
         return []
     _log_series(rec, times, "signals/guidance/asked_velocity", mission.asked_velocity, ("north", "east", "down"))

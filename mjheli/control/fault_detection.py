@@ -1,0 +1,232 @@
+"""Model-based fault detection and isolation on the navigation filter's innovations, and what the loop then trusts.
+
+The navigation filter (`mjheli.control.navigation`) predicts each compass sample and each GPS fix from
+the IMU and its model of the sensors' errors; a sensor that delivers what the prediction and its
+covariance S = H P H' + R make improbable is faulty. `FaultMonitor.gate` is the filter's gate: it
+tests each innovation before it is fused and refuses it once its sensor is found faulty, so the
+fault reaches the estimate for no longer than the detection takes; `FaultMonitor.check` tests each
+reading for data that is not there or cannot be real. The tests, per sensor:
+
+- "nis": the normalised innovation squared e = nu' S^-1 nu, chi-square with dim nu degrees of freedom
+  for a consistent filter (Bar-Shalom, Li and Kirubarajan, "Estimation with Applications to Tracking
+  and Navigation", 2001, section 5.4.2), against its quantile of 1 - alpha; one sample over it alarms
+  (a step, a spike, a burst of noise);
+- "cusum": Page's two-sided CUSUM (E. S. Page, "Continuous inspection schemes", Biometrika 41, 1954)
+  on each component of the whitened innovation z = L^-1 nu (S = L L'), N(0, 1) and white for a
+  consistent filter: g+ = max(0, g+ + z - k), g- = max(0, g- - z - k) with k = `CUSUM_SHIFT` / 2, alarming
+  at g > h (a drift, a small bias the filter's drift states begin to take up);
+- "no data": a NaN reading (an IMU axis or the compass); "timeout": no new GPS fix for
+  `GPS_TIMEOUT_FIXES` fix periods past its latency; "frozen": `FROZEN_REPEATS` equal readings in a
+  row of a channel with white noise, which a real one never repeats exactly.
+
+The thresholds come from the false-alarm rate, not from the faults: each statistical test of each
+sensor may alarm `FALSE_ALARM_RATE` times per hour of fault-free flight. With f tests per hour (50 Hz
+for the compass, the GPS rate for the fixes) the NIS test alarms with probability alpha = rate / f
+per sample. Page's CUSUM has an average run length to a false alarm of, in Siegmund's approximation
+(D. Siegmund, "Sequential Analysis", 1985, eq. 2.56; Montgomery, "Introduction to Statistical
+Quality Control", section 9.1.7), ARL0 = (exp(2 k b) - 2 k b - 1) / (2 k^2), b = h + 1.166, for a
+one-sided statistic on N(0, 1): the 2 dim nu one-sided statistics of a sensor together alarm at
+most `FALSE_ALARM_RATE` per hour if each has ARL0 = 2 dim nu f / rate, which h solves. The
+deterministic tests cannot alarm on the modelled sensors' data. Eight tests (NIS and CUSUM of the
+compass and the GPS, counted twice over for margin) make at most 0.8 alarms per hour.
+
+Isolation: the sensor whose innovation or reading alarms is the faulty one ("compass", "gps", or an
+IMU axis such as "gyro_p"). A gyro or accelerometer fault that is not a dropout or a freeze drives
+the attitude and velocity wrong, and so shows in the GPS's and the compass's innovations: it is
+detected, but isolated as theirs (scripts/faults.py's table says how often).
+
+Accommodation (`accommodate=True`): the isolated sensor is excluded, its innovations refused; they are
+still tested, and the sensor is fused again once `READMIT_TIME` has passed without an alarm of its
+(a dropout that ends, a freeze that thaws, a bias that the grown covariance of dead reckoning no
+longer tells from the truth). With the GPS out the filter dead-reckons on the IMU and its
+position covariance grows; `position_known` says when the horizontal position's 1-sigma
+sqrt(P_nn + P_ee) exceeds `POSITION_SIGMA_LIMIT`, and the loop then stops holding position (it
+holds attitude and height: no velocity asked, no position fed back). Without accommodation the
+tests run and log the same way (every alarm at least `REARM_TIME` after the last of its test),
+and nothing is excluded.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+from scipy.stats import chi2
+
+from mjheli.conditions.sensors import Reading, SensorSpec
+
+FALSE_ALARM_RATE = 0.1  # per hour and test of fault-free flight
+CUSUM_SHIFT = 1.0  # the mean shift the CUSUM is designed for, in standard deviations of the innovation
+GPS_TIMEOUT_FIXES = 5  # fix periods without a new fix
+FROZEN_REPEATS = 3  # equal readings in a row
+REARM_TIME = 1.0  # s between two logged alarms of one test, without accommodation
+READMIT_TIME = 1.0  # s without an alarm before an excluded sensor is fused again
+# The position loop holds a point while the filter knows its horizontal position to 1 m (1-sigma, drms):
+# a choice, ten times the RTK hold's 95th percentile in wind (the README's position table); past it the
+# helicopter holds attitude and height and drifts only as its velocity estimate does.
+POSITION_SIGMA_LIMIT = 1.0  # m
+_SIEGMUND_CORRECTION = 1.166  # Siegmund's b = h + 1.166 for N(0, 1) steps
+IMU_CHANNELS = ("gyro_p", "gyro_q", "gyro_r", "accel_x", "accel_y", "accel_z")
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultEvent:
+    """What the monitor said at `time`: a `sensor` found faulty by a `test`, or the loop's state changing."""
+
+    time: float  # s
+    sensor: str  # "compass", "gps", an IMU axis of IMU_CHANNELS, or "position" (the position loop)
+    test: str  # "nis", "cusum", "no data", "timeout", "frozen"; "restored"; "position lost", "position held"
+    text: str
+    delay: float = math.nan  # s since the onset of the injected fault acting then (set by the flight loop), nan for none
+
+    def with_delay(self, delay: float) -> FaultEvent:
+        return dataclasses.replace(self, delay=float(delay))
+
+
+def nis_threshold(dof: int, per_hour: float, rate: float = FALSE_ALARM_RATE) -> float:
+    """The chi-square quantile with `dof` degrees of freedom that one of `per_hour` samples exceeds `rate` times per hour."""
+    return float(chi2.isf(rate / per_hour, dof))
+
+
+def cusum_threshold(dof: int, per_hour: float, rate: float = FALSE_ALARM_RATE, shift: float = CUSUM_SHIFT) -> float:
+    """h of the 2 dof one-sided CUSUMs of k = shift / 2 that together alarm `rate` times per hour (Siegmund's ARL0)."""
+    k = 0.5 * shift
+    run_length = 2 * dof * per_hour / rate
+
+    def excess(h: float) -> float:
+        b = h + _SIEGMUND_CORRECTION
+        return math.log(math.expm1(2.0 * k * b) - 2.0 * k * b) - math.log(2.0 * k * k * run_length)
+
+    return float(brentq(excess, 0.0, 100.0))
+
+
+class _Cusum:
+    """Page's two-sided CUSUM on each component of a whitened innovation."""
+
+    def __init__(self, dof: int, threshold: float):
+        self.threshold, self.k = threshold, 0.5 * CUSUM_SHIFT
+        self.high, self.low = np.zeros(dof), np.zeros(dof)
+
+    def step(self, z: np.ndarray) -> bool:
+        self.high = np.maximum(0.0, self.high + z - self.k)
+        self.low = np.maximum(0.0, self.low - z - self.k)
+        return bool(max(self.high.max(), self.low.max()) > self.threshold)
+
+    def reset(self) -> None:
+        self.high[:], self.low[:] = 0.0, 0.0
+
+
+class FaultMonitor:
+    """The tests of one flight (see the module docstring): the navigation filter's `gate`, and `check`
+    each reading before the filter takes it. `events` is what it found, in order; `excluded` the
+    sensors it refuses now."""
+
+    def __init__(self, spec: SensorSpec, dt: float, accommodate: bool = True, rate: float = FALSE_ALARM_RATE):
+        self.spec, self.dt, self.accommodate = spec, float(dt), bool(accommodate)
+        per_hour = {"compass": 3600.0 / self.dt, "gps": 3600.0 * min(spec.gps_rate, 1.0 / self.dt)}
+        dofs = {"compass": 1, "gps": 6}
+        self.nis_thresholds = {name: nis_threshold(dofs[name], per_hour[name], rate) for name in dofs}
+        self.cusum_thresholds = {name: cusum_threshold(dofs[name], per_hour[name], rate) for name in dofs}
+        self._cusums = {name: _Cusum(dofs[name], self.cusum_thresholds[name]) for name in dofs}
+        self._gps_timeout = GPS_TIMEOUT_FIXES / min(spec.gps_rate, 1.0 / self.dt) + spec.gps_latency
+        # white noise on a channel makes exact repeats impossible: only then is a freeze a fault
+        noisy = {"gyro": spec.gyro_noise > 0.0, "accel": spec.accel_noise > 0.0, "heading": spec.compass_noise > 0.0,
+                 "gps": min(spec.gps_horizontal_noise, spec.gps_vertical_noise, spec.gps_velocity_noise) > 0.0}
+        self._frozen_checked = noisy
+        self._repeats: dict[str, int] = {}
+        self._previous: Reading | None = None
+        self._fix_time, self._fix_seen_at = math.nan, 0.0
+        self._failing: dict[str, float] = {}  # sensor: the time of its last alarm
+        self.excluded: set[str] = set()
+        self.events: list[FaultEvent] = []
+        self._last_alarm: dict[tuple[str, str], float] = {}
+        self._position_known = True
+        self.nis: dict[str, list[tuple[float, float]]] = {"compass": [], "gps": []}  # (time, NIS) of every innovation tested
+
+    # --- the filter's gate ---
+    def gate(self, sensor: str, time: float, innovation: np.ndarray, covariance: np.ndarray) -> bool:
+        """Test one innovation of `sensor` ("compass" or "gps"); whether the filter may fuse it."""
+        factor = np.linalg.cholesky(covariance)
+        z = np.linalg.solve(factor, innovation)  # whitened: N(0, I) for a consistent filter
+        nis = float(z @ z)
+        self.nis[sensor].append((time, nis))
+        if nis > self.nis_thresholds[sensor]:
+            self._alarm(time, sensor, "nis", f"NIS {nis:.4g} over {self.nis_thresholds[sensor]:.4g}")
+        if sensor not in self.excluded and self._cusums[sensor].step(z):
+            self._cusums[sensor].reset()
+            self._alarm(time, sensor, "cusum", f"CUSUM over {self.cusum_thresholds[sensor]:.4g}")
+        return sensor not in self.excluded
+
+    # --- the readings ---
+    def check(self, reading: Reading) -> None:
+        """The deterministic tests of one reading: no data, a GPS timeout, frozen channels; the sensors that may come back."""
+        time = reading.time
+        for sensor in sorted(self.excluded):
+            if time - self._failing[sensor] >= READMIT_TIME - 1e-9:
+                self.excluded.discard(sensor)
+                if sensor in self._cusums:
+                    self._cusums[sensor].reset()
+                self.events.append(FaultEvent(time, sensor, "restored", f"{sensor}: no alarm for {READMIT_TIME:g} s, fused again"))
+        for axis, name in enumerate(IMU_CHANNELS):
+            field = reading.gyro if axis < 3 else reading.accel
+            if math.isnan(field[axis % 3]):
+                self._alarm(time, name, "no data", "reads NaN")
+        if math.isnan(reading.heading):
+            self._alarm(time, "compass", "no data", "reads NaN")
+        if reading.gps_fix_time != self._fix_time:
+            self._fix_time, self._fix_seen_at = reading.gps_fix_time, time
+        elif time - self._fix_seen_at > self._gps_timeout + 1e-9:
+            self._alarm(time, "gps", "timeout", f"no new fix for {time - self._fix_seen_at:.2f} s")
+        self._check_frozen(reading)
+        self._previous = reading
+
+    def _check_frozen(self, reading: Reading) -> None:
+        previous = self._previous
+        if previous is None:
+            return
+        pairs = {}
+        if self._frozen_checked["gyro"]:
+            pairs |= {name: (reading.gyro[i], previous.gyro[i]) for i, name in enumerate(IMU_CHANNELS[:3])}
+        if self._frozen_checked["accel"]:
+            pairs |= {name: (reading.accel[i], previous.accel[i]) for i, name in enumerate(IMU_CHANNELS[3:])}
+        if self._frozen_checked["heading"]:
+            pairs["compass"] = (reading.heading, previous.heading)
+        if self._frozen_checked["gps"] and reading.gps_fix_time != previous.gps_fix_time:
+            pairs["gps"] = (tuple(reading.gps_position) + tuple(reading.gps_velocity),
+                            tuple(previous.gps_position) + tuple(previous.gps_velocity))
+        for name, (now, before) in pairs.items():  # NaN equals nothing: no data is not a freeze
+            repeats = self._repeats.get(name, 0) + 1 if now == before else 0
+            self._repeats[name] = repeats
+            if repeats + 1 >= FROZEN_REPEATS:
+                self._alarm(reading.time, name, "frozen", f"{repeats + 1} equal readings in a row")
+
+    # --- what the loop may trust ---
+    def position_known(self, time: float, covariance: np.ndarray) -> bool:
+        """Whether the filter knows the horizontal position well enough to hold a point (`POSITION_SIGMA_LIMIT`);
+        always with accommodation off. A change is logged."""
+        if not self.accommodate:
+            return True
+        sigma = math.sqrt(float(covariance[0, 0] + covariance[1, 1]))
+        known = sigma <= POSITION_SIGMA_LIMIT
+        if known != self._position_known:
+            self._position_known = known
+            what = ("position held", f"horizontal 1-sigma {sigma:.2f} m: holding the point again") if known else \
+                ("position lost", f"horizontal 1-sigma {sigma:.2f} m over {POSITION_SIGMA_LIMIT:g} m: holding attitude and height")
+            self.events.append(FaultEvent(time, "position", *what))
+        return known
+
+    def _alarm(self, time: float, sensor: str, test: str, text: str) -> None:
+        """Log an alarm (and, accommodating, exclude the sensor: logged once)."""
+        self._failing[sensor] = time
+        if self.accommodate:
+            if sensor in self.excluded:
+                return
+            self.excluded.add(sensor)
+            self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text}): excluded"))
+            return
+        last = self._last_alarm.get((sensor, test), -math.inf)
+        if time - last >= REARM_TIME - 1e-9:
+            self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text})"))
+        self._last_alarm[(sensor, test)] = time

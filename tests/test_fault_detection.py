@@ -1,0 +1,151 @@
+"""Fault detection and accommodation (mjheli.control.fault_detection): thresholds from the false-alarm
+rate, the innovations' statistics on fault-free data, the delays of detection, and flights that
+survive a GPS dropout and a compass fault."""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
+from mjheli.conditions.sensor_faults import parse_fault
+from mjheli.conditions.sensors import sensor_spec
+from mjheli.control.fault_detection import (
+    CUSUM_SHIFT,
+    FALSE_ALARM_RATE,
+    GPS_TIMEOUT_FIXES,
+    FaultMonitor,
+    cusum_threshold,
+)
+from mjheli.control.guidance import Waypoints, path_error
+from mjheli.control.trim import trim
+from mjheli.errors import GroundError
+from mjheli.flights.fault_replay import replay
+from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.physics.params import MODEL_DIR, load_params
+from mjheli.plants.registry import make_plant
+
+RTK = sensor_spec("rtk")
+DT = 0.02
+G = 9.80665
+
+
+def hover_truth(seconds: float):
+    """A helicopter at rest in the air: what the sensors of a hover without wind read, as `fault_replay.RecordedTruth`."""
+    n = round(seconds / DT) + 1
+    zeros = np.zeros((n, 3))
+    return types.SimpleNamespace(time=np.arange(n) * DT, position=np.tile([0.0, 0.0, -2.0], (n, 1)), velocity=zeros, euler=zeros,
+                                 rates=zeros, mean_rates=zeros, mean_force=np.tile([0.0, 0.0, -G], (n, 1)), g=G)
+
+
+def test_thresholds_come_from_the_false_alarm_rate():
+    monitor = FaultMonitor(RTK, DT)
+    # the NIS test: one sample in rate / f over its chi-square quantile
+    assert chi2.sf(monitor.nis_thresholds["compass"], 1) * 3600.0 / DT == pytest.approx(FALSE_ALARM_RATE, rel=1e-9)
+    assert chi2.sf(monitor.nis_thresholds["gps"], 6) * 3600.0 * RTK.gps_rate == pytest.approx(FALSE_ALARM_RATE, rel=1e-9)
+    # the CUSUM: Siegmund's ARL0 at h is 2 dof f / rate
+    k, h = CUSUM_SHIFT / 2, monitor.cusum_thresholds["gps"]
+    b = h + 1.166
+    assert (math.exp(2 * k * b) - 2 * k * b - 1) / (2 * k * k) == pytest.approx(2 * 6 * 3600.0 * RTK.gps_rate / FALSE_ALARM_RATE,
+                                                                                 rel=1e-9)
+
+
+def test_the_cusum_threshold_gives_its_run_length():
+    """Siegmund's approximation against a simulated one-sided CUSUM on N(0, 1): h for a run length of 2000 samples
+    (one statistic: dof 1 and 2 sides make a run length of 2 f / rate) gives it within 10 %."""
+    h = cusum_threshold(1, 1000.0, 1.0)  # 2 one-sided statistics, each of ARL0 = 2 * 1000 / 1
+    rng = np.random.default_rng(5)
+    runs = []
+    for _ in range(400):
+        g, n = 0.0, 0
+        while g <= h:
+            g = max(0.0, g + rng.standard_normal() - 0.5 * CUSUM_SHIFT)
+            n += 1
+        runs.append(n)
+    # the run lengths are about exponential: the mean of 400 within 4 of its standard errors (5 %) of 2000, and Siegmund's
+    # approximation good to a few per cent at this h
+    assert np.mean(runs) == pytest.approx(2000.0, rel=4 / math.sqrt(400) + 0.03)
+
+
+def test_the_innovations_are_chi_square_on_fault_free_data():
+    """NIS means of a consistent filter: dof (1 for the compass, 6 for a fix), within 4 standard errors of white
+    chi-square samples (sqrt(2 dof / n)); no alarm in 20 s."""
+    monitor = replay(hover_truth(20.0), RTK, seed=4)
+    assert monitor.events == []
+    for sensor, dof in (("compass", 1), ("gps", 6)):
+        nis = np.array(monitor.nis[sensor])[:, 1]
+        assert nis.mean() == pytest.approx(dof, abs=4 * math.sqrt(2 * dof / len(nis))), sensor
+
+
+def test_a_compass_bias_step_is_found_at_once_and_excluded():
+    monitor = replay(hover_truth(8.0), RTK, seed=4, faults=(parse_fault("compass=bias:0.3@5"),), accommodate=True)
+    first = monitor.events[0]
+    assert (first.sensor, first.test) == ("compass", "nis") and first.time == pytest.approx(5.0, abs=1e-9)
+    assert "compass" in monitor.excluded  # still faulty: no readmission
+
+
+def test_a_small_compass_drift_is_found_by_the_cusum():
+    """0.01 rad/s: 1.3 standard deviations of the innovation after one second; the CUSUM within 2 s."""
+    monitor = replay(hover_truth(9.0), RTK, seed=4, faults=(parse_fault("compass=drift:0.01@5"),), accommodate=True)
+    first = monitor.events[0]
+    assert first.sensor == "compass" and 5.0 <= first.time <= 7.0
+
+
+def test_a_gps_dropout_times_out_and_the_gps_comes_back():
+    monitor = replay(hover_truth(12.0), RTK, seed=4, faults=(parse_fault("gps=dropout@4:9"),), accommodate=True)
+    found, back = monitor.events[0], monitor.events[-1]
+    bound = GPS_TIMEOUT_FIXES / RTK.gps_rate + RTK.gps_latency + DT  # the last fix came at most a sample before the onset
+    assert (found.sensor, found.test) == ("gps", "timeout") and 4.0 < found.time <= 4.0 + bound
+    assert (back.sensor, back.test) == ("gps", "restored") and 9.0 < back.time < 9.0 + 1.0 + 0.2
+
+
+# --- flights: r50-flight.toml, rtk, a 5 m/s wind with turbulence, a hold ---
+def _hold(faults, accommodate: bool, duration: float = 40.0):
+    params = load_params(MODEL_DIR / "r50-flight.toml")
+    conditions = Conditions(wind=Wind(5.0, 0.0, 0.0), turbulence=Turbulence(seed=1), servos=Servos())
+    return fly_mission(make_plant("mujoco", params), controller_for("derived", params, RTK), trim(params).state, duration,
+                       conditions=conditions, sensors=RTK, sensor_seed=1, waypoints=Waypoints.hold((0.0, 0.0, 0.0)),
+                       faults=[parse_fault(text) for text in faults], accommodate=accommodate)
+
+
+def _hold_error(flight, since: float) -> np.ndarray:
+    return path_error(flight.state[:, :3], np.zeros((1, 3)))[flight.time >= since]
+
+
+@pytest.mark.slow
+def test_a_15_s_gps_dropout_in_a_hold_does_not_crash():
+    """Measured (seed 1): 95th percentile 1.18 m and largest 1.49 m from the onset on with accommodation; 0.98 m and 1.28 m
+    without. The filter dead-reckons either way (a missing fix is not fused), so the drift is that of the IMU's; what
+    accommodation adds is knowing it: the position loop lets go at 1 m of 1-sigma, and the GPS is fused again 1 s after
+    it is back. The bounds: 2 m, and the fault-free hold's 0.2 m largest error once the GPS is back."""
+    flight = _hold(("gps=dropout@10:25",), accommodate=True)
+    error = _hold_error(flight, 10.0)
+    assert error.max() < 2.0
+    tests = [(e.sensor, e.test) for e in flight.mission.events]
+    assert tests[:2] == [("gps", "timeout"), ("position", "position lost")] and ("gps", "restored") in tests
+    assert _hold_error(flight, 35.0).max() < 0.5  # back at the point 10 s after the GPS returned
+
+
+@pytest.mark.slow
+def test_a_compass_fault_crashes_without_accommodation_and_not_with_it():
+    """A compass step of 2 rad turns the loop's idea of north by 115 deg: without accommodation the velocity feedback
+    pushes the wrong way and the helicopter reaches the ground (at 17.9 s, measured); with it the first sample is
+    refused (NIS 6e4) and the hold is that of the fault-free flight (95th percentile 0.08 m)."""
+    with pytest.raises(GroundError):
+        _hold(("compass=bias:2@10",), accommodate=False, duration=25.0)
+    flight = _hold(("compass=bias:2@10",), accommodate=True, duration=25.0)
+    assert flight.mission.events[0].delay == pytest.approx(0.0, abs=1e-9)
+    assert np.percentile(_hold_error(flight, 10.0), 95) < 0.3
+
+
+@pytest.mark.slow
+def test_a_stuck_gps_drifts_less_with_accommodation():
+    """A receiver that repeats its last fix for 15 s: fused, the filter believes it stands still and the hold drifts to
+    3.57 m (95th percentile from the onset, measured); excluded at the third equal fix, dead reckoning keeps 1.47 m."""
+    accommodated = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=True), 10.0), 95)
+    plain = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=False), 10.0), 95)
+    assert accommodated < 2.0 < plain
