@@ -38,6 +38,7 @@ def rotor_at(params, state, inputs) -> rotor.RotorOutput:
 
 def test_the_report_model_runs_none_of_the_options():
     assert R50.option_codes == (0.0, 0.0, 0.0, 0.0)
+    assert (R50.ground_effect_code, R50.signed_inflow_code, R50.power_torque_code) == (0.0, 0.0, 0.0)
     assert R50.flapping == "algebraic" and R50.tail_rotor == "ideal" and R50.K_beta == 0.0
     assert linear_states(R50) == STATE_NAMES[3:16]
 
@@ -46,6 +47,7 @@ def test_flight_file_loads_with_its_options():
     assert FLIGHT.flapping == "first-order" and FLIGHT.tail_rotor == "blade-element"
     assert FLIGHT.option_codes == (1.0, 1.0, 1.0, 0.0)
     assert FLIGHT.flap_rate_gain is None
+    assert FLIGHT.rotor_torque == "power" and FLIGHT.A_Q is None and FLIGHT.B_Q is None
     assert linear_states(FLIGHT) == (*STATE_NAMES[3:16], "beta_1s", "beta_1c", "r_fb")
 
 
@@ -262,8 +264,8 @@ def test_the_report_model_fails_the_validation_it_was_never_built_for():
 
 
 def test_roll_and_pitch_rotor_fuselage_modes_match_the_identified_ones():
-    """Within 25 % in natural frequency and 0.1 in damping ratio (measured: roll 12.04 rad/s, 0.174
-    against 11.88, 0.224; pitch 8.29, 0.226 against 8.37, 0.203)."""
+    """Within 25 % in natural frequency and 0.1 in damping ratio (measured: roll 11.89 rad/s, 0.160
+    against 11.88, 0.224; pitch 8.41, 0.236 against 8.37, 0.203)."""
     identified = rotor_fuselage_modes(identified_model().A, IDENTIFIED_STATES)
     model = linearise(FLIGHT)
     ours = rotor_fuselage_modes(model.A, model.state_names)

@@ -64,9 +64,9 @@ PRINTED = {
 
 def test_every_field_has_a_unit_and_no_more():
     """The report's fields are those of docs/model.md section 2 (flap_rate_gain, for its algebraic
-    flapping, among them); besides them a Params holds the options of section 15, their optional
-    fields, and where it came from."""
-    assert {*REPORT_FIELDS, "flap_rate_gain"} == set(EXPECTED)
+    flapping, and A_Q, B_Q, for its torque, among them); besides them a Params holds the options of
+    section 15, their optional fields, and where it came from."""
+    assert {*REPORT_FIELDS, "flap_rate_gain", "A_Q", "B_Q"} == set(EXPECTED)
     assert set(UNITS) == set(EXPECTED) | set(OPTIONAL_FIELDS)
     assert {f.name for f in mjheli.Params.__dataclass_fields__.values()} == {*UNITS, *OPTIONS, "source"}
 

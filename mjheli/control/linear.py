@@ -253,8 +253,8 @@ def flapping_held_jacobian(params: Params = R50, operating_state=None, operating
         beta_1s, beta_1c = flapping0.beta_1s + z[9], flapping0.beta_1c + z[10]
         theta_0, u_ped = inputs0[U_COL] + z[11], inputs0[U_PED] + z[12]
         u, v, w = s[VELOCITY]
-        T, _ = thrust_inflow(params, u=u, v=v, w=w, beta_1s=beta_1s, beta_1c=beta_1c, theta_0=theta_0)
-        force, torque = rotor_wrench(params, T=T, u_ped=u_ped, beta_1s=beta_1s, beta_1c=beta_1c)
+        T, v_i = thrust_inflow(params, u=u, v=v, w=w, beta_1s=beta_1s, beta_1c=beta_1c, theta_0=theta_0)
+        force, torque = rotor_wrench(params, T=T, u_ped=u_ped, beta_1s=beta_1s, beta_1c=beta_1c, v_i=v_i, u=u, v=v, w=w)
         return np.array(rigid_body_derivatives(params, s[:12], force, torque))[rigid_index]
 
     steps = np.array([STATE_STEP] * 11 + [INPUT_STEP["u_col"], INPUT_STEP["u_ped"]])

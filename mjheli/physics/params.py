@@ -6,9 +6,11 @@ is ``name = [value, "unit"]`` inside a section; the loader checks the unit again
 number the physics, the controller and the MJCF use comes from here or is derived here.
 
 The report's model needs the fields of `REPORT_FIELDS`. The physics it left out (docs/model.md
-section 15) are options: the ``[options]`` section chooses the flapping, the tail rotor and the control rotor, and
-the fields of `OPTIONAL_FIELDS` default to the report's model (zero areas and springs, the
-flybar's Lock number scaled from the main blade's), so a file without them flies as the report.
+section 15) are options: the ``[options]`` section chooses the flapping, the tail rotor, the control rotor,
+the ground effect, the inflow and the rotor's torque, and the fields of `OPTIONAL_FIELDS` default to the
+report's model (zero areas and springs, the flybar's Lock number scaled from the main blade's), so a
+file without them flies as the report. A few of them belong to one choice of an option and are refused
+with the other: `flap_rate_gain` to the algebraic flapping, `A_Q` and `B_Q` to the report's torque.
 """
 
 from __future__ import annotations
@@ -84,6 +86,7 @@ UNITS: dict[str, str] = {
     "a_hs": "1/rad",
     "l_hs": "m",
     "h_hs": "m",
+    "C_d0": "1",  # main-rotor blades' profile drag coefficient (rotor_torque = "power")
 }
 # The choices of [options], the default (the report's model) first.
 OPTIONS: dict[str, tuple[str, ...]] = {
@@ -92,11 +95,13 @@ OPTIONS: dict[str, tuple[str, ...]] = {
     "control_rotor": ("second-order", "first-order"),  # the flybar of section 10, or Figure 7.4's (section 10.1)
     "ground_effect": ("none", "cheeseman-bennett"),  # free air, or the ground's image rotor (section 18.4)
     "inflow": ("report", "signed"),  # (6.2) as printed, v_i >= 0 at any thrust; or v_i along the thrust (section 18.5)
+    "rotor_torque": ("report", "power"),  # (5.24)'s A_Q T^1.5 + B_Q, or the rotor's induced and profile power over Omega (section 20)
 }
 # Fields that may be left out, and what leaving them out means: None is "not used" (the report's
-# flybar Lock number, no tail-rotor blades, no gyro filter), zero is an absent spring, area or arm.
+# flybar Lock number, no tail-rotor blades, no gyro filter, the report's torque or none of its
+# coefficients), zero is an absent spring, area or arm.
 OPTIONAL_FIELDS: dict[str, float | None] = {
-    "flap_rate_gain": None, "K_beta": 0.0, "a_CR": None, "c_CR": None, "I_CR": None,
+    "flap_rate_gain": None, "A_Q": None, "B_Q": None, "C_d0": None, "K_beta": 0.0, "a_CR": None, "c_CR": None, "I_CR": None,
     "Omega_t": None, "a_t": None, "B_t": None, "c_t": None, "K_gyro": 0.0, "T_gyro": None,
     "S_fx": 0.0, "S_fy": 0.0, "S_fz": 0.0, "S_vf": 0.0, "a_vf": 0.0, "l_vf": 0.0, "h_vf": 0.0,
     "S_hs": 0.0, "a_hs": 0.0, "l_hs": 0.0, "h_hs": 0.0,
@@ -107,7 +112,7 @@ _TAIL_ROTOR_FIELDS = ("Omega_t", "a_t", "B_t", "c_t")
 
 _POSITIVE = ("m", "I_xx", "I_yy", "I_zz", "R", "R_t", "R_CR", "R_CR_P", "c", "I_b", "Omega", "rho", "g", "a", "B", "K_MR", "K_CR",
              "a_CR", "c_CR", "I_CR", "Omega_t", "a_t", "B_t", "c_t", "T_gyro")
-_NON_NEGATIVE = ("A_Q", "B_Q", "flap_rate_gain", "K_beta", "K_gyro", "S_fx", "S_fy", "S_fz", "S_vf", "a_vf", "S_hs", "a_hs")
+_NON_NEGATIVE = ("A_Q", "B_Q", "C_d0", "flap_rate_gain", "K_beta", "K_gyro", "S_fx", "S_fy", "S_fz", "S_vf", "a_vf", "S_hs", "a_hs")
 # Actuator ranges (Table 9.1): (lower, upper) field names per input, in the order of
 # mjheli.physics.state.INPUT_NAMES.
 LIMIT_FIELDS = (("u_lat_min", "u_lat_max"), ("u_long_min", "u_long_max"), ("u_col_min", "u_col_max"), ("u_ped_min", "u_ped_max"))
@@ -135,8 +140,6 @@ class Params:
     c: float  # m, blade chord
     I_b: float  # kg m^2, blade flap inertia
     K_MR: float  # swash-plate linkage gain
-    A_Q: float  # N m / N^1.5, drag coefficient
-    B_Q: float  # N m, drag offset
     R_CR: float  # m, control-rotor tip radius
     R_CR_P: float  # m, control-rotor paddle inner radius
     K_CR: float  # control-rotor linkage gain
@@ -151,11 +154,14 @@ class Params:
     u_ped_min: float  # N (ideal tail rotor) or rad (blade-element tail rotor: the pedal is its pitch)
     u_ped_max: float  # N or rad
     flap_rate_gain: float | None = None  # on-axis body-rate term of the algebraic flapping, in units of 1/Omega (mrflap.m)
+    A_Q: float | None = None  # N m / N^1.5, drag coefficient of the report's torque (5.24)
+    B_Q: float | None = None  # N m, its drag offset
     flapping: str = "algebraic"  # [options], see OPTIONS
     tail_rotor: str = "ideal"
     control_rotor: str = "second-order"
     ground_effect: str = "none"
     inflow: str = "report"
+    rotor_torque: str = "report"
     K_beta: float = 0.0  # N m/rad, hub stiffness as a moment per rad of tip-path-plane tilt
     a_CR: float | None = None  # 1/rad, flybar paddles (all three or none: the report's scaled Lock number)
     c_CR: float | None = None  # m
@@ -177,6 +183,7 @@ class Params:
     a_hs: float = 0.0
     l_hs: float = 0.0
     h_hs: float = 0.0
+    C_d0: float | None = None  # main-rotor blades' profile drag coefficient (rotor_torque = "power")
     source: str = dataclasses.field(default="", compare=False)  # the file read, and what was changed since
 
     def __post_init__(self) -> None:
@@ -246,6 +253,13 @@ class Params:
                                  "need tail_rotor = 'blade-element'")
         if self.K_gyro > 0.0 and self.T_gyro is None:
             raise ParameterError("a yaw-rate gyro (K_gyro > 0) needs its filter time constant 'T_gyro'")
+        torque = given(("A_Q", "B_Q", "C_d0"))
+        needed = ["C_d0"] if self.rotor_torque == "power" else ["A_Q", "B_Q"]
+        if torque != needed:
+            missing, extra = [name for name in needed if name not in torque], [name for name in torque if name not in needed]
+            raise ParameterError(f"rotor_torque = '{self.rotor_torque}' takes its torque from field(s) {', '.join(needed)} "
+                                 f"(docs/model.md 5 and 20): " + "; ".join(
+                                     [f"give {', '.join(missing)}"] * bool(missing) + [f"remove {', '.join(extra)}"] * bool(extra)))
 
     @property
     def first_order_flapping(self) -> bool:
@@ -265,6 +279,11 @@ class Params:
     def signed_inflow_code(self) -> float:
         """1.0 where the main rotor's induced velocity takes the sign of its thrust (docs/model.md 18.5), else 0.0."""
         return float(self.inflow == "signed")
+
+    @property
+    def power_torque_code(self) -> float:
+        """1.0 where the main rotor's torque is its power over Omega (docs/model.md 20), else 0.0."""
+        return float(self.rotor_torque == "power")
 
     @property
     def blade_element_tail_rotor(self) -> bool:
@@ -319,6 +338,15 @@ class Params:
         return self.rho * self.Omega * self.R**2 * self.a * self.B * self.c / 4.0
 
     @functools.cached_property
+    def profile_power(self) -> float:
+        """The main rotor's profile power in hover, (sigma C_d0 / 8) rho A (Omega R)^3 [W] with solidity
+        sigma = B c / (pi R) (docs/model.md 20); NaN with the report's torque, which has none."""
+        if self.C_d0 is None:
+            return math.nan
+        solidity = self.B * self.c / (math.pi * self.R)
+        return solidity * self.C_d0 / 8.0 * self.rho * self.A * (self.Omega * self.R) ** 3
+
+    @functools.cached_property
     def input_limits(self) -> np.ndarray:
         """(4, 2) lower and upper bound of u_lat, u_long, u_col, u_ped (Table 9.1); read-only."""
         limits = np.array([[getattr(self, lower), getattr(self, upper)] for lower, upper in LIMIT_FIELDS])
@@ -333,7 +361,8 @@ class Params:
         # reciprocals, so that the kernels multiply where they would divide on every stage
         values += [1.0 / self.Omega, 1.0 / (self.Omega * self.R), 1.0 / (2.0 * self.rho * self.A), 1.0 / self.l_t,
                    1.0 / self.m, 1.0 / self.I_xx, 1.0 / self.I_yy, 1.0 / self.I_zz]
-        vector = np.array([*values, *self.option_codes, self.ground_effect_code, self.signed_inflow_code], dtype=np.float64)
+        vector = np.array([*values, *self.option_codes, self.ground_effect_code, self.signed_inflow_code, self.power_torque_code],
+                          dtype=np.float64)
         vector.flags.writeable = False
         return vector
 
@@ -374,9 +403,9 @@ def _number(value: float | None) -> float:
 # The layout of `Params.vector`: the file's fields, then the derived values the kernels use
 # (a field left out is NaN), then the options as numbers.
 _RECIPROCALS = ("inv_Omega", "inv_tip_speed", "inv_two_rho_A", "inv_l_t", "inv_m", "inv_I_xx", "inv_I_yy", "inv_I_zz")
-_DERIVED = ("A", "gamma_e", "thrust_constant", "flapping_time_constant", "hub_spring", "tail_thrust_constant")
+_DERIVED = ("A", "gamma_e", "thrust_constant", "flapping_time_constant", "hub_spring", "tail_thrust_constant", "profile_power")
 _CODES = ("first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code",
-          "ground_effect_code", "signed_inflow_code")
+          "ground_effect_code", "signed_inflow_code", "power_torque_code")
 VECTOR_FIELDS = (*UNITS, *_DERIVED, *_RECIPROCALS)
 PARAM_INDEX = {name: index for index, name in enumerate((*VECTOR_FIELDS, *_CODES))}
 

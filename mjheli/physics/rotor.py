@@ -30,6 +30,7 @@ _INV_TWO_RHO_A, _INV_L_T = PARAM_INDEX["inv_two_rho_A"], PARAM_INDEX["inv_l_t"]
 _RHO, _GAMMA_TAU = PARAM_INDEX["rho"], PARAM_INDEX["flapping_time_constant"]
 _HUB_SPRING, _K_BETA = PARAM_INDEX["hub_spring"], PARAM_INDEX["K_beta"]
 _GROUND_EFFECT, _SIGNED_INFLOW = PARAM_INDEX["ground_effect_code"], PARAM_INDEX["signed_inflow_code"]
+_POWER_TORQUE, _PROFILE_POWER = PARAM_INDEX["power_torque_code"], PARAM_INDEX["profile_power"]
 _FIRST_ORDER, _BLADE_ELEMENT_TAIL, _AIRFRAME, _FIRST_ORDER_CR = (
     PARAM_INDEX[name] for name in (
         "first_order_flapping_code", "blade_element_tail_rotor_code", "airframe_code", "first_order_control_rotor_code")
@@ -267,10 +268,27 @@ def main_rotor(pv, p, q, u_a, v_a, w_a, p_a, q_a, A_MR, B_MR, theta_0, ground):
 
 
 @inline_kernel
-def drag(pv, T):
-    """Main-rotor drag torque Q [N m] (5.24); negative: the rotor turns clockwise from above."""
-    magnitude = abs(T)
-    return -(pv[_A_Q] * magnitude * math.sqrt(magnitude) + pv[_B_Q])
+def drag(pv, T, v_i, u, v, w, beta_1s, beta_1c):
+    """Main-rotor drag torque Q [N m]; negative: the rotor turns clockwise from above. The report's
+    (5.24), Q = -(A_Q |T|^1.5 + B_Q); with `rotor_torque = "power"` the power the shaft gives the
+    rotor over Omega (docs/model.md 20),
+
+        -Q Omega = T (v_i - w_r) + (sigma C_d0 / 8) rho A (Omega R)^3 (1 + 4.6 mu^2),
+
+    induced and climb power (the thrust times the flow through the disc, w_r of (6.3) and the
+    solved v_i) and profile power, mu = sqrt(u^2 + v^2) / (Omega R). (u, v, w) is the body's
+    velocity relative to the air, (beta_1s, beta_1c) the tip-path plane. The engine drives the
+    rotor through a freewheel (one-way clutch), so a rotor that the air drives (power < 0: a fast
+    descent, autorotation) turns freely and puts no torque on the fuselage: its speed would rise,
+    which the constant Omega of the model leaves out.
+    """
+    if pv[_POWER_TORQUE] == 0.0:
+        magnitude = abs(T)
+        return -(pv[_A_Q] * magnitude * math.sqrt(magnitude) + pv[_B_Q])
+    w_r = w + (beta_1c + pv[_I_S]) * u - beta_1s * v  # (6.3)
+    mu2 = (u * u + v * v) * pv[_INV_TIP_SPEED] * pv[_INV_TIP_SPEED]
+    power = T * (v_i - w_r) + pv[_PROFILE_POWER] * (1.0 + 4.6 * mu2)
+    return -max(power, 0.0) * pv[_INV_OMEGA]
 
 
 @inline_kernel
@@ -280,10 +298,10 @@ def mix(pv, A_SP, B_SP, beta_CR1s, beta_CR1c):
 
 
 @inline_kernel
-def wrench(pv, T, u_ped, beta_1s, beta_1c, blade_element_t_tr):
-    """(f_x, f_y, f_z, L, M, N, T_TR, Q): the main rotor along the TPP normal (5.12), its drag
-    torque along the same normal (5.24), (5.28), the tail rotor (6.9), moments about the COG
-    (5.29) and the hub spring's (section 15.2); FRD, no gravity.
+def wrench(pv, T, q_drag, u_ped, beta_1s, beta_1c, blade_element_t_tr):
+    """(f_x, f_y, f_z, L, M, N, T_TR): the main rotor along the TPP normal (5.12), its drag
+    torque `q_drag` (`drag`) along the same normal (5.28), the tail rotor (6.9), moments about
+    the COG (5.29) and the hub spring's (section 15.2); FRD, no gravity.
 
     The report's tail rotor is an ideal yaw gyro: T_TR cancels the main rotor's yaw torque (its
     force's moment arm and its drag), so the net yaw torque is u_ped l_t, with the code's pedal
@@ -292,7 +310,6 @@ def wrench(pv, T, u_ped, beta_1s, beta_1c, blade_element_t_tr):
     sb1s, cb1s = math.sin(beta_1s), math.cos(beta_1s)
     sb1c, cb1c = math.sin(beta_1c), math.cos(beta_1c)
     f_x, f_y, f_z = -T * sb1c, T * sb1s, -T * cb1s * cb1c
-    q_drag = drag(pv, T)
     r_x, r_y, r_z = pv[_L_M], pv[_Y_M], -pv[_H_M]  # main-rotor hub
     t_x, t_z = -pv[_L_T], -pv[_H_T]  # tail-rotor hub (y = 0)
     yaw_main = r_x * f_y - r_y * f_x + q_drag * cb1s * cb1c  # what the ideal tail rotor cancels
@@ -302,7 +319,7 @@ def wrench(pv, T, u_ped, beta_1s, beta_1c, blade_element_t_tr):
     if pv[_K_BETA] != 0.0:  # the hub spring's moment follows the tilt of the tip-path plane
         L += pv[_K_BETA] * beta_1s
         M += pv[_K_BETA] * beta_1c
-    return f_x, f_y + t_tr, f_z, L, M, yaw_main + t_x * t_tr, t_tr, q_drag
+    return f_x, f_y + t_tr, f_z, L, M, yaw_main + t_x * t_tr, t_tr
 
 
 @inline_kernel
@@ -426,7 +443,8 @@ def rotor(pv, p, q, r, u_a, v_a, w_a, p_a, q_a, r_a, beta_CR1s, beta_CR1c, beta_
         t_tr, _, tail_converged = tail_rotor(pv, u_a, v_a, w_a, p_a, q_a, r_a, u_ped - r_fb)
         converged = converged and tail_converged
         r_fb_dot = gyro_rate(pv, r, r_fb)  # the gyro senses the body's rotation over the earth
-    f_x, f_y, f_z, L, M, N, t_tr, q_drag = wrench(pv, T, u_ped, b1s, b1c, t_tr)
+    q_drag = drag(pv, T, v_i, u_a, v_a, w_a, b1s, b1c)
+    f_x, f_y, f_z, L, M, N, t_tr = wrench(pv, T, q_drag, u_ped, b1s, b1c, t_tr)
     if pv[_AIRFRAME] != 0.0:
         a_x, a_y, a_z, a_l, a_m, a_n = airframe(pv, u_a, v_a, w_a, p_a, q_a, r_a, v_i)
         f_x, f_y, f_z, L, M, N = f_x + a_x, f_y + a_y, f_z + a_z, L + a_l, M + a_m, N + a_n
@@ -491,9 +509,18 @@ def solve_main_rotor(
     return MainRotor(*solution)
 
 
-def main_rotor_drag(params: Params, T: float) -> float:
-    """Main-rotor drag torque Q [N m] (5.24): `drag`."""
-    return drag(params.vector, T)
+def main_rotor_drag(
+    params: Params, T: float, *, v_i: float | None = None, u: float = 0.0, v: float = 0.0, w: float = 0.0,
+    beta_1s: float = 0.0, beta_1c: float = 0.0,
+) -> float:
+    """Main-rotor drag torque Q [N m]: `drag`. The report's (5.24) depends on T alone; the rotor's
+    power (`rotor_torque = "power"`) also on the induced velocity `v_i` [m/s], which it needs, and on
+    the body's velocity (u, v, w) relative to the air and the tip-path plane (default: at rest, level)."""
+    if v_i is None:
+        if params.rotor_torque == "power":
+            raise InputError(f"{params.label} takes the rotor's torque from its power: give the induced velocity v_i")
+        v_i = math.nan
+    return drag(params.vector, T, v_i, u, v, w, beta_1s, beta_1c)
 
 
 def mixer(params: Params, *, A_SP: float, B_SP: float, beta_CR1s: float, beta_CR1c: float) -> tuple[float, float]:
@@ -507,19 +534,26 @@ def _ideal_tail_rotor(params: Params) -> None:
                          "use evaluate_rotor")
 
 
-def tail_rotor_thrust(params: Params, *, T: float, beta_1s: float, beta_1c: float, u_ped: float) -> float:
-    """The ideal tail rotor's force T_TR [N] along +y_b (6.9): `wrench`."""
+def tail_rotor_thrust(
+    params: Params, *, T: float, beta_1s: float, beta_1c: float, u_ped: float,
+    v_i: float | None = None, u: float = 0.0, v: float = 0.0, w: float = 0.0,
+) -> float:
+    """The ideal tail rotor's force T_TR [N] along +y_b (6.9): `wrench`, with the drag torque of
+    `main_rotor_drag` at v_i and (u, v, w)."""
     _ideal_tail_rotor(params)
-    return wrench(params.vector, T, u_ped, beta_1s, beta_1c, math.nan)[6]
+    q_drag = main_rotor_drag(params, T, v_i=v_i, u=u, v=v, w=w, beta_1s=beta_1s, beta_1c=beta_1c)
+    return wrench(params.vector, T, q_drag, u_ped, beta_1s, beta_1c, math.nan)[6]
 
 
 def rotor_wrench(
     params: Params, *, T: float, u_ped: float, beta_1s: float, beta_1c: float,
+    v_i: float | None = None, u: float = 0.0, v: float = 0.0, w: float = 0.0,
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """Main and ideal tail rotor's force and torque about the COG in FRD (5.12), (5.28), (5.29);
-    no gravity, no airframe: `wrench`."""
+    no gravity, no airframe: `wrench`, with the drag torque of `main_rotor_drag` at v_i and (u, v, w)."""
     _ideal_tail_rotor(params)
-    f_x, f_y, f_z, L, M, N, _, _ = wrench(params.vector, T, u_ped, beta_1s, beta_1c, math.nan)
+    q_drag = main_rotor_drag(params, T, v_i=v_i, u=u, v=v, w=w, beta_1s=beta_1s, beta_1c=beta_1c)
+    f_x, f_y, f_z, L, M, N, _ = wrench(params.vector, T, q_drag, u_ped, beta_1s, beta_1c, math.nan)
     return (f_x, f_y, f_z), (L, M, N)
 
 
