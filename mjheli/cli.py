@@ -464,14 +464,19 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--controller", action="append", default=None, metavar=CONTROLLER_METAVAR,
                           help=CONTROLLER_HELP + "; repeatable, flown after the designs on the same starts, one by one in "
                           "Python (on Dask: importable by the workers, MODULE:NAME on their path)")
-    campaign.add_argument("--duration", type=duration_argument, default=30.0, help="seconds per flight (default 30)")
+    campaign.add_argument("--duration", type=duration_argument, default=None,
+                          help="seconds per flight (default 30; with --mission the mission's planned duration, and never less)")
+    campaign.add_argument("--mission", type=_mission_path, default=None, metavar="FILE.toml",
+                          help="every flight flies this mission file (e.g. models/missions/square.toml) on the MuJoCo plant, from "
+                          "rest on the skids, and is judged by its landing: landed, rough landing, never, ground, tipped over or "
+                          "a failure; no start offsets (--range, an envelope's [start]) and no cross-check")
     campaign.add_argument("--height", type=_number, default=None, metavar="M",
                           help="height above flat ground at the start: a flight that comes down to it is 'ground' (default: no "
                           "ground in still air, as in the report; 10 m in real conditions, as mjheli fly)")
     campaign.add_argument("--params", type=_params_file, default=R50, metavar="FILE.toml",
                           help="the nominal helicopter, designed for and spread (default: the report's R-50, models/r50.toml)")
-    campaign.add_argument("--cross-check", type=_share, default=0.01, metavar="SHARE",
-                          help="share of the flights flown again on the MuJoCo plant (default 0.01)")
+    campaign.add_argument("--cross-check", type=_share, default=None, metavar="SHARE",
+                          help="share of the flights flown again on the MuJoCo plant (default 0.01; none with --mission)")
     campaign.add_argument("--chunk-size", type=_whole(1), default=250, help="flights per task and per partial file (default 250)")
     campaign.add_argument("--out", default=DEFAULT_CAMPAIGN,
                           help=f"results file (default ./{DEFAULT_CAMPAIGN}); OUT.sha256 beside it holds its checksum, and "
@@ -775,7 +780,7 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def _campaign_envelope(args: argparse.Namespace) -> Envelope:
-    base = load_envelope(args.envelope) if args.envelope is not None else Envelope()
+    base = load_envelope(args.envelope) if args.envelope is not None else Envelope(start={}) if args.mission else Envelope()
     return Envelope(start={**base.start, **dict(args.ranges)}, parameters={**base.parameters, **dict(args.spreads)},
                     conditions={**base.conditions, **dict(args.conditions)})
 
@@ -849,13 +854,19 @@ def _campaign(args: argparse.Namespace) -> int:
     from mjheli.campaigns.report import format_summary, format_worst, record_worst, summarise, worst_flights
     from mjheli.flights.closed_loop import fly_batch_kernel
 
+    if args.mission is not None:
+        for option, given in (("--range", args.ranges), ("--figures", args.figures)):
+            if given:
+                what = ("starts at rest on its skids: start offsets do not apply" if option == "--range" else
+                        "has no start offsets to map the flights over")
+                args.parser.error(f"argument {option}: a mission campaign {what}; leave out {option}")
     try:
         designs = args.design or (() if args.controller else None)  # --controller alone: no design besides
         chosen = {} if designs is None else {"designs": (*designs, *(args.controller or ()))}
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
                             params=args.params, turbulence=args.turbulence, sensors=args.sensors, servos=args.servos,
-                            height=args.height, **chosen)
+                            height=args.height, mission=args.mission, **chosen)
     except MjheliError as error:
         args.parser.error(str(error))
     try:  # where the results go is an argument like the others: a bad one exits 2

@@ -46,6 +46,11 @@ def _descending(state: np.ndarray) -> float:
     return -math.sin(theta) * u + math.sin(phi) * math.cos(theta) * v + math.cos(phi) * math.cos(theta) * w
 
 
+def _at_the_ground(states: np.ndarray, height: float) -> int:
+    """The first sample whose skids' lowest point is at or below the ground `height` below z = 0."""
+    return int(np.flatnonzero([lowest_skid_point(state, SKID_ENDS, SKID_RADIUS) >= height for state in states])[0])
+
+
 def _columns(table: pa.Table, prefix: str) -> np.ndarray:
     return np.column_stack([table[f"{prefix}_{name}"].to_numpy() for name in STATE_NAMES])
 
@@ -54,13 +59,14 @@ def _columns(table: pa.Table, prefix: str) -> np.ndarray:
 
 
 def test_a_still_air_flight_that_sinks_to_the_ground_is_ground_with_its_impact_speed():
-    """w = 8 m/s down from 1.2 m: the first sample at or below the ground ends it; its descent
-    speed then is the impact speed, and its summary is of the samples up to there."""
+    """w = 8 m/s down from 1.2 m: the first sample with the skids at or below the ground ends it
+    (the COG still above it); its descent speed then is the impact speed, and its summary is of the
+    samples up to there."""
     batch = fly_batch(np.array([SINKING, CLIMBING, HOVERING]), 2.0, "derived", height=1.2, record=[0])
     free = fly_batch(np.array([SINKING, CLIMBING, HOVERING]), 2.0, "derived")
     single = fly(make_plant("reference"), HoverController("derived"), SINKING, 2.0)
-    ground = int(np.flatnonzero(single.state[:, Z] >= 1.2)[0])
-    assert 0 < ground < 10 and single.state[ground - 1, Z] < 1.2
+    ground = _at_the_ground(single.state, 1.2)
+    assert 0 < ground < 10 and single.state[ground, Z] < 1.2
     assert batch.outcome == ("ground", "never", "hover") and free.outcome[0] == "hover"
     assert batch.failed_at[0] == ground * SAMPLE_TIME and np.isnan(batch.time_to_hover[0])
     assert batch.impact_speed[0] == pytest.approx(_descending(single.state[ground]), rel=1e-12) and batch.impact_speed[0] > 2.0
@@ -68,7 +74,7 @@ def test_a_still_air_flight_that_sinks_to_the_ground_is_ground_with_its_impact_s
     np.testing.assert_array_equal(batch.largest[0], np.abs(single.state[: ground + 1]).max(axis=0))
     np.testing.assert_array_equal(batch.saturation[0], (single.applied != single.commanded)[: ground + 1].mean(axis=0))
     recorded = batch.trajectories[0]
-    assert len(recorded.time) == ground + 1 and recorded.state[-1, Z] >= 1.2
+    assert len(recorded.time) == ground + 1 and lowest_skid_point(recorded.state[-1], SKID_ENDS, SKID_RADIUS) >= 1.2
     # climbing 1.2 m above the start is no ground strike, and a flight that stays up keeps its bits
     assert batch.largest[1, Z] >= 1.2 and np.isnan(batch.impact_speed[1:]).all()
     for name in ("time_to_hover", "failed_at", "largest", "saturation", "final"):
@@ -78,7 +84,7 @@ def test_a_still_air_flight_that_sinks_to_the_ground_is_ground_with_its_impact_s
 def test_the_ground_is_judged_on_the_mujoco_batch_too():
     batch = fly_batch(np.array([SINKING]), 1.0, "derived", plant="mujoco", height=1.2)
     single = fly(make_plant("mujoco"), HoverController("derived"), SINKING, 1.0)
-    ground = int(np.flatnonzero(single.state[:, Z] >= 1.2)[0])
+    ground = _at_the_ground(single.state, 1.2)
     assert batch.outcome == ("ground",) and batch.failed_at[0] == ground * SAMPLE_TIME
     assert batch.impact_speed[0] == pytest.approx(_descending(single.state[ground]), rel=1e-9)
 
@@ -103,13 +109,14 @@ def test_a_flight_whose_single_flight_fails_sooner_is_still_searched_up_to_there
 
 
 def test_a_start_at_or_below_the_ground_is_refused():
-    with pytest.raises(InputError, match=r"flight 1 starts at z = 3 m, at or below the ground \(2 m below z = 0\)"):
+    with pytest.raises(InputError, match=r"flight 1: the flight starts with its skids 1.57 m below the ground \(2 m below z = 0\)"):
         fly_batch(np.array([HOVERING, initial_state({"z": 3.0})]), 1.0, height=2.0)
     with pytest.raises(InputError, match="height must be positive"):
         fly_batch(np.array([HOVERING]), 1.0, height=0.0)
-    with pytest.raises(InputError, match="start offsets of z up to 12 m reach the ground, 10 m below the start"):
+    skids = r"start offsets of z up to 12 m reach the ground: the flight starts with its skids 2.57 m below the ground \(10 m"
+    with pytest.raises(InputError, match=skids):
         Campaign(flights=2, envelope=Envelope(start={"z": (0.0, 12.0)}), height=10.0)
-    with pytest.raises(InputError, match="start offsets of z up to 12 m reach the ground, 10 m below the start"):
+    with pytest.raises(InputError, match=skids):
         Campaign(flights=2, envelope=Envelope(start={"z": (0.0, 12.0)}), servos=True)  # the mission loop's ground
     assert Campaign(flights=2, envelope=Envelope(start={"z": (0.0, 12.0)})).ground_height is None  # still air: none
 

@@ -32,7 +32,7 @@ from mjheli.control.phases import (
 )
 from mjheli.errors import InputError
 from mjheli.flights.mission import controller_for, fly_mission
-from mjheli.flights.touchdown import touchdown
+from mjheli.flights.touchdown import exceeded, touchdown
 from mjheli.physics.params import MODEL_DIR, load_params
 from mjheli.physics.state import EULER, POSITION, U_COL
 from mjheli.plants.ground import SKID_DEFLECTION
@@ -48,12 +48,6 @@ def _landing_script():
 
 LANDING = _landing_script()
 MODELS, SQUARE, GROUND = LANDING.MODELS, LANDING.SQUARE, LANDING.GROUND
-# The thresholds for a judged landing.
-TOUCHDOWN_DOWN = 0.5  # m/s
-TOUCHDOWN_ACROSS = 0.3  # m/s
-LANDING_ERROR = 0.5  # m
-BOUNCE = 0.02  # m
-LEVEL = math.radians(10.0)  # a helicopter on its skids that leans more than this is tipping over
 
 
 def _fly(model: str, wind: float, seed: int, plan: FlightPlan, wind_direction: float = 0.0):
@@ -63,11 +57,7 @@ def _fly(model: str, wind: float, seed: int, plan: FlightPlan, wind_direction: f
 
 def _judge(flight, model: str) -> None:
     figures = touchdown(flight)
-    assert figures.vertical_speed <= TOUCHDOWN_DOWN, figures
-    assert figures.horizontal_speed <= TOUCHDOWN_ACROSS, figures
-    assert figures.position_error <= LANDING_ERROR, figures
-    assert figures.bounce < BOUNCE, figures
-    assert figures.ground_roll < LEVEL and figures.ground_pitch < LEVEL, figures
+    assert exceeded(figures) == [], figures  # the limits (mjheli.flights.touchdown.LIMITS)
     # it stays down: at flat pitch over the last 2 s, the skids carrying the weight (within 5 %: the
     # rotor's thrust at flat pitch in the wind and its gusts) with the signed inflow of r50-flight.toml;
     # with the report's (6.2) of r50.toml the reversed-thrust root at flat pitch (docs/model.md 18.5)

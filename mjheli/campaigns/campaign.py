@@ -16,6 +16,11 @@ again, and the complete file is written (atomically) from the chunks in order, t
 (``<out>.sha256``), so an interrupted and resumed campaign gives the identical file and a finished
 one is trusted only with its checksum. A ``.partial`` directory of another campaign is refused,
 never mixed in or deleted, and ``<out>.lock`` keeps a second campaign off the same files.
+
+With a mission file (`Campaign.mission`, models/missions/*.toml) every flight flies its plan
+instead, from rest on the skids (take-off, path, landing) on the MuJoCo plant through
+`mjheli.flights.mission.fly_mission`, and its touchdown (`mjheli.flights.touchdown`) is its
+outcome: landed, a rough landing, never, or one of the failures.
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ from mjheli.conditions.turbulence import KNOT, nearest_severity, w20_of
 from mjheli.control.controller import SAMPLE_TIME
 from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import DESIGNS, ControllerDesign, make_design
+from mjheli.control.mission_file import mission_plan, read_mission
+from mjheli.control.phases import FlightPlan, planned_duration, resting_state
 from mjheli.control.trim import trim
 from mjheli.errors import (
     ConditionsWarning,
@@ -64,14 +71,18 @@ from mjheli.errors import (
 )
 from mjheli.flights.batch import REASONS, BatchResult, fly_batch
 from mjheli.flights.flight import checked_duration, fly, saturation_share, state_difference, time_to_hover
-from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.flights.mission import check_above_ground, controller_for, fly_mission
+from mjheli.flights.touchdown import LANDING_OUTCOMES, Touchdown, exceeded, landing_outcome, touchdown
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, STATE_NAMES, VELOCITY
+from mjheli.physics.state import EULER, INPUT_NAMES, N_STATES, POSITION, STATE_NAMES, U_COL, VELOCITY, Z
 from mjheli.plants.registry import make_plant
 from mjheli.recording.files import check_target, name_max, replace_whole
 
 METADATA_KEY = b"mjheli.campaign"  # the campaign's description, in the Parquet schema metadata
-OUTCOMES = tuple(REASONS)
+OUTCOMES = (*REASONS, *LANDING_OUTCOMES)
+TOUCHDOWN_COLUMNS = {  # a landing campaign's columns of the touchdown figures (`mjheli.flights.touchdown.Touchdown`)
+    field.name: field.name if field.name.endswith("_time") else f"touchdown_{field.name}" for field in dataclasses.fields(Touchdown)
+}
 _VERSIONS = ("mjheli", "numpy", "numba", "mujoco", "scipy")  # what a flight's bits depend on
 DASK_PATIENCE_S = 60.0  # how long a campaign waits for a Dask cluster without a worker before it gives up
 _DASK_POLL_S = 1.0  # how often it looks, while no chunk finishes
@@ -93,29 +104,46 @@ class Campaign:
     `params`, which the flights' spreads scale); `cross_check` is the share of flights flown again
     on the MuJoCo plant. `chunk_size` flights make one task and one file of partial results.
     With `height`, every flight starts that many m above flat ground (z = height is the ground,
-    NED z down) and one that comes down to it ends there, `ground`; without it, flights in still
-    air have no ground (the report's conditions) and flights in real conditions have the mission
-    loop's, `Conditions().height` below the start (`ground_height`)."""
+    NED z down) and one whose skids come down to it ends there, `ground`; without it, flights in
+    still air have no ground (the report's conditions) and flights in real conditions have the
+    mission loop's, `Conditions().height` below the start (`ground_height`).
+
+    With `mission` (a mission file, `mjheli.control.mission_file`), every flight flies its plan
+    on the MuJoCo plant over that ground, from rest on the skids where it takes off (from the
+    hover trim over the origin where it does not), in the sampled conditions and spreads: the
+    envelope has no start offsets (its default then has none), nothing is cross-checked, the
+    designs are built-in ones, and the duration defaults to the plan's (`planned_duration`, in
+    whole seconds), never less. Defaults otherwise: the README's envelope, 30 s, 1 % cross-checked."""
 
     flights: int
     seed: int = 1
     sampler: str = "sobol"
-    envelope: Envelope = dataclasses.field(default_factory=Envelope)
+    envelope: Envelope | None = None  # None: Envelope(), or one without start offsets for a mission
     designs: tuple[str, ...] = ("governed",)  # the design that recovers from the default envelope
-    duration: float = 30.0
-    cross_check: float = 0.01
+    duration: float | None = None  # s; None: 30, or the mission's planned duration
+    cross_check: float | None = None  # None: 0.01, or 0 for a mission (flown on MuJoCo already)
     chunk_size: int = 250
     params: Params = R50
     turbulence: str | None = None  # a severity of mjheli.conditions.turbulence, or "wind": its intensity from the flight's own wind
     sensors: str | None = None  # a sensor preset or file (mjheli.conditions.sensors): every flight measured through them, its own seed
     servos: bool = False  # every flight through the typical servos of mjheli.conditions.flight_conditions.Servos
     height: float | None = None  # m above the ground at the start (z = 0), as `mjheli fly --height`
+    mission: str | None = None  # a mission file (models/missions/*.toml) every flight flies
+    mission_text: str | None = dataclasses.field(default=None, init=False, repr=False)  # its content, read once
 
     def __post_init__(self) -> None:
         for name in ("flights", "seed", "chunk_size"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < (0 if name == "seed" else 1):
                 raise InputError(f"{name} must be a whole number >= {0 if name == 'seed' else 1}, got {value!r}")
+        if self.mission is not None:
+            object.__setattr__(self, "mission", str(self.mission))
+            object.__setattr__(self, "mission_text", read_mission(self.mission))
+        mission = self.mission is not None
+        defaults = {"envelope": Envelope(start={}) if mission else Envelope(), "cross_check": 0.0 if mission else 0.01}
+        for name, default in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
         if self.sampler not in SAMPLERS:
             raise InputError(f"sampler must be one of {', '.join(SAMPLERS)}, got {self.sampler!r}")
         if not self.designs or len(set(self.designs)) != len(self.designs):
@@ -125,22 +153,28 @@ class Campaign:
                 raise InputError(f"unknown design {name!r}: the designs are {', '.join(DESIGNS)}; a controller is "
                                  f"{', '.join(CONTROLLERS)}, MODULE:NAME or FILE.py:NAME")
         object.__setattr__(self, "designs", tuple(self.designs))
-        self.made_designs()  # a controller that cannot be made is refused here, before anything flies
-        object.__setattr__(self, "duration", checked_duration(self.duration))
         if not (isinstance(self.cross_check, (int, float)) and 0.0 <= self.cross_check <= 1.0):
             raise InputError(f"cross_check is a share of the flights between 0 and 1, got {self.cross_check!r}")
+        if self.height is not None:
+            object.__setattr__(self, "height", Conditions(height=self.height).height)  # refuses one that is not positive
+        if mission:
+            self._check_mission()
+        self.made_designs()  # a controller that cannot be made is refused here, before anything flies
+        object.__setattr__(self, "duration", self._checked_duration())
         if self.flights > MAX_FLIGHTS:
             raise InputError(f"flights = {self.flights:,} is more than the {MAX_FLIGHTS:,} a campaign flies")
         flight_time = self.flights * len(self.designs) * self.duration
         if flight_time > MAX_FLIGHT_TIME_S:
             raise InputError(f"{self.flights:,} flights x {len(self.designs)} design(s) x {self.duration:g} s is {flight_time:.3g} s of "
                              f"flight, more than the {MAX_FLIGHT_TIME_S:.0e} s a campaign flies: fly fewer or shorter flights")
-        if self.height is not None:
-            object.__setattr__(self, "height", Conditions(height=self.height).height)  # refuses one that is not positive
-        lowest = self.envelope.start.get("z", (0.0, 0.0))[1]  # the lowest start (NED z down, trim at z = 0)
-        if self.ground_height is not None and lowest >= self.ground_height:
-            raise InputError(f"start offsets of z up to {lowest:g} m reach the ground, {self.ground_height:g} m below the start: "
-                             "keep the z range below the height, or start higher")
+        if self.ground_height is not None and self.mission is None:  # the lowest start, level (trim is at z = 0, NED z down)
+            lowest = np.zeros(N_STATES)
+            lowest[Z] = self.envelope.start.get("z", (0.0, 0.0))[1]
+            try:
+                check_above_ground(lowest, self.ground_height)  # as each start is checked (`flights_to_fly`)
+            except InputError as error:
+                raise InputError(f"start offsets of z up to {lowest[Z]:g} m reach the ground: {error}; keep the z range higher, "
+                                 "or start higher") from None
         if self.turbulence not in (None, "wind"):
             w20_of(self.turbulence)
         if self.sensors is not None:
@@ -148,6 +182,50 @@ class Campaign:
                 sensor_spec(self.sensors)  # refuses an unknown preset or a bad file before anything flies
             except ParameterError as error:
                 raise InputError(f"sensors: {error}") from None
+
+    def _check_mission(self) -> None:
+        """What a mission campaign needs: start offsets none, the built-in designs, no cross-check, a
+        mission file that reads as a plan with a landing."""
+        if self.envelope.start:
+            raise InputError(f"a mission starts at rest on its skids (or from the hover trim): start offsets do not apply, "
+                             f"but the envelope has {', '.join(self.envelope.start)}; leave out --range and the envelope's [start]")
+        own = [name for name in self.designs if name not in DESIGNS]
+        if own:
+            raise InputError(f"a mission flies the built-in designs ({', '.join(DESIGNS)}), whose collective the take-off and "
+                             f"the landing override on the ground; {', '.join(map(str, own))} is not one")
+        if self.cross_check:
+            raise InputError("a mission campaign flies every flight on the MuJoCo plant already: leave out the cross-check")
+        if self.plan().landing is None:
+            raise InputError(f"the mission file {self.mission} has no land phase: a mission campaign judges its landings")
+
+    def _checked_duration(self) -> float:
+        """The duration given, or its default: 30 s, or the mission's planned duration in whole
+        seconds; a mission campaign's at least that."""
+        if self.mission is None:
+            return checked_duration(30.0 if self.duration is None else self.duration)
+        planned = planned_duration(self.plan(), self.mission_start()[POSITION], 0.0, self.ground_height,
+                                   tuple(self.params.input_limits[U_COL]))
+        if self.duration is None:
+            try:
+                return checked_duration(float(math.ceil(planned)))
+            except InputError as error:
+                raise InputError(f"the mission {self.mission} takes {planned:.6g} s: {error}; shorten it") from None
+        duration = checked_duration(self.duration)
+        if duration < planned:
+            raise InputError(f"duration {duration:g} s is shorter than the {planned:.2f} s the mission {self.mission} takes at "
+                             "most (mjheli.control.phases.planned_duration): give at least that, or leave the duration out")
+        return duration
+
+    def plan(self) -> FlightPlan | None:
+        """The mission's plan over the flights' ground, None without a mission."""
+        return None if self.mission is None else mission_plan(self.mission_text, self.ground_height, self.mission)
+
+    def mission_start(self) -> np.ndarray:
+        """Where every flight starts: at rest on the skids for a mission that takes off, else the hover trim."""
+        plan = self.plan()
+        if plan is not None and plan.takeoff is not None:
+            return resting_state(self.ground_height)
+        return trim(self.params).state
 
     @property
     def ground_height(self) -> float | None:
@@ -160,7 +238,8 @@ class Campaign:
     def real_conditions(self) -> bool:
         """Whether the flights meet wind, turbulence, sensors or servos: they are then flown one by
         one through `mjheli.flights.mission.fly_mission` instead of as a compiled batch."""
-        return bool(self.envelope.conditions) or self.turbulence is not None or self.sensors is not None or self.servos
+        return (bool(self.envelope.conditions) or self.turbulence is not None or self.sensors is not None or self.servos
+                or self.mission is not None)
 
     def turbulence_warning(self) -> str | None:
         """What is inconsistent about the flights' turbulence and their winds at 20 ft (the envelope's
@@ -204,6 +283,7 @@ class Campaign:
             "designs": list(self.designs), "duration": self.duration, "cross_check": self.cross_check,
             "chunk_size": self.chunk_size, "params": self.params.fields(), "software": software(),
             "turbulence": self.turbulence, "sensors": self.sensors, "servos": self.servos, "height": self.height,
+            **({} if self.mission is None else {"mission": {"file": self.mission, "text": self.mission_text}}),
         }
 
     @property
@@ -212,11 +292,18 @@ class Campaign:
 
     def flights_to_fly(self) -> tuple[np.ndarray, np.ndarray, tuple[Params, ...]]:
         """The sample (N, d), the start states (N, N_STATES) and each flight's parameters, every set
-        checked before anything flies."""
+        and every start (above the ground, as the flights check it) checked before anything flies."""
         values = self.envelope.sample(self.flights, self.seed, self.sampler)
         factors = self.envelope.factors(values)
         params = tuple(flight_params(self.params, factors, i) for i in range(self.flights))
-        return values, self.envelope.starts(values, trim(self.params).state), params
+        starts = self.envelope.starts(values, self.mission_start())
+        if self.ground_height is not None:
+            for i, start in enumerate(starts):
+                try:
+                    check_above_ground(start, self.ground_height)
+                except InputError as error:
+                    raise InputError(f"flight {i}: {error}") from None
+        return values, starts, params
 
     def made_designs(self) -> tuple:
         """The designs, each made once for the nominal parameters: the controller does not know
@@ -250,6 +337,7 @@ class ChunkTask:
     conditions: tuple[Conditions, ...] | None = None  # per flight, for campaigns in real conditions
     sensors: SensorSpec | None = None
     seeds: np.ndarray | None = None  # (n, 2) turbulence and sensor seeds
+    plan: FlightPlan | None = None  # a mission campaign's: every flight flies it on the MuJoCo plant
 
 
 def sample_columns(envelope: Envelope) -> tuple[str, ...]:
@@ -268,22 +356,32 @@ def _tasks(campaign: Campaign, skip: set[int]) -> Iterator[ChunkTask]:
     columns, versions = sample_columns(campaign.envelope), software()
     conditions, seeds = campaign.flight_conditions(values) if campaign.real_conditions else (None, None)
     sensors = (sensor_spec(campaign.sensors) if campaign.sensors else SensorSpec()) if campaign.real_conditions else None
+    plan = campaign.plan()
     for index in range(campaign.chunks):
         if index in skip:
             continue
         rows = slice(index * campaign.chunk_size, min((index + 1) * campaign.chunk_size, campaign.flights))
         yield ChunkTask(index, np.arange(campaign.flights)[rows], values[rows], starts[rows], params[rows], designs, names,
                         campaign.duration, campaign.ground_height, checked[rows], columns, versions,
-                        None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows])
+                        None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows], plan)
 
 
-def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarray) -> str:
+def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarray, figures: Touchdown | None = None) -> str:
     """The outcome in words, with when a failed flight stopped (and how fast one came down to the
-    ground) or how far from hover a flight ended."""
+    ground) or how far from hover a flight ended; a mission flight's (`figures`: its touchdown) with
+    its touchdown and the limits it broke, or whether it lifted off."""
     if outcome == "ground":
         return f"{REASONS[outcome]} at t = {failed_at:.2f} s, descending at {impact_speed:.2f} m/s"
-    if outcome in ("diverged", "rotor", "singular", "controller"):
-        return f"{REASONS[outcome]} at t = {failed_at:.2f} s"
+    if outcome in ("diverged", "rotor", "singular", "controller", "tipped over"):
+        return f"{(REASONS | LANDING_OUTCOMES)[outcome]} at t = {failed_at:.2f} s"
+    if outcome in ("landed", "rough landing"):
+        broken = exceeded(figures)
+        return (f"{LANDING_OUTCOMES[outcome]} at t = {figures.touchdown_time:.2f} s, {figures.vertical_speed:.3f} m/s down, "
+                f"{figures.horizontal_speed:.3f} m/s across, {figures.position_error:.3f} m from the landing point"
+                + (f": {'; '.join(broken)}" if broken else ""))
+    if figures is not None:  # a mission flight that did not touch down
+        lifted = "" if math.isnan(figures.liftoff_time) else f", after its lift-off at t = {figures.liftoff_time:.2f} s"
+        return f"did not touch down by the end of the flight{lifted}"
     if outcome == "never":
         off_hover = np.abs(state_difference(final, np.zeros(N_STATES)))  # Euler angles the short way round
         speed, angle = float(off_hover[VELOCITY].max()), float(off_hover[EULER].max())
@@ -306,19 +404,19 @@ def _fly_mission_quietly(*args, **kwargs):
 
 
 def _one_flight(task: ChunkTask, design, i: int):
-    """How the chunk's flight i is flown with `design`, as (plant, duration=) -> Trajectory: a
-    built-in design in real conditions through `fly_mission` (its predictor made for the sensors);
-    a controller of one's own the same way in real conditions, over the ground in still air with a
-    height, else through `fly`."""
-    if isinstance(design, ControllerDesign):
-        controller = controller_for(design, task.params[i], task.sensors)
-    elif task.conditions is None:
+    """How the chunk's flight i is flown with `design`, as (plant, duration=) -> Trajectory: in real
+    conditions through `fly_mission` (a built-in design's predictor made for the sensors), a
+    mission's with its plan; in still air over the ground with a height, else through `fly`."""
+    if task.plan is not None:  # a mission: from rest on the skids, on the MuJoCo plant (`_flown`)
+        return functools.partial(_fly_mission_quietly, controller=controller_for(design, task.params[i], task.sensors),
+                                 initial_state=task.starts[i], conditions=task.conditions[i], sensors=task.sensors,
+                                 sensor_seed=int(task.seeds[i, 1]), plan=task.plan)
+    controller = controller_for(design, task.params[i], task.sensors or SensorSpec()) if isinstance(design, ControllerDesign) else design
+    if task.conditions is None:  # still air: a controller of one's own (or a design flown as the compiled batch flies it)
         if task.height is None:
-            return functools.partial(fly, controller=design, initial_state=task.starts[i])
-        return functools.partial(_fly_mission_quietly, controller=design, initial_state=task.starts[i],
+            return functools.partial(fly, controller=controller, initial_state=task.starts[i])
+        return functools.partial(_fly_mission_quietly, controller=controller, initial_state=task.starts[i],
                                  conditions=Conditions(height=task.height))
-    else:
-        controller = design
     return functools.partial(_fly_mission_quietly, controller=controller, initial_state=task.starts[i],
                              conditions=task.conditions[i], sensors=task.sensors, sensor_seed=int(task.seeds[i, 1]))
 
@@ -328,9 +426,12 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
     """The chunk's flights `indices` one by one (`_one_flight`: in their real conditions, or with a
     controller of one's own), summarised as `fly_batch` summarises a compiled batch; one flight's
     error is its outcome, and the others fly on. `record` (positions in `indices`) keeps those
-    flights' trajectories, a failed one flown again up to its last recorded sample."""
+    flights' trajectories, a failed one flown again up to its last recorded sample. A mission's
+    flight is judged by its touchdown (`landing_outcome`; its figures in `touchdown`), and one that
+    raised GroundError with its fuselage on the ground "tipped over"."""
     n = len(indices)
     outcome, hover, failed_at, impact_speed = [], np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    figures = None if task.plan is None else np.full((n, len(TOUCHDOWN_COLUMNS)), np.nan)
     largest, saturation, final = np.zeros((n, N_STATES)), np.full((n, len(INPUT_NAMES)), np.nan), np.zeros((n, N_STATES))
     trajectories = {}
     for j, i in enumerate(indices):
@@ -340,6 +441,8 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
             flight = flown(plant, duration=task.duration)
         except MjheliError as error:
             outcome.append(next((name for cls, name in _OUTCOME_OF if isinstance(error, cls)), "diverged"))
+            if task.plan is not None and isinstance(error, GroundError) and _tipped_over(plant):
+                outcome[-1] = "tipped over"
             row = math.floor(plant.time / SAMPLE_TIME + 1e-9)
             failed_at[j] = row * SAMPLE_TIME
             largest[j], final[j] = np.abs(plant.state), plant.state
@@ -350,21 +453,31 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
                 with contextlib.suppress(MjheliError):  # it failed before its next sample: nothing more to record
                     trajectories[j] = flown(make_plant(plant_name, task.params[i]), duration=row * SAMPLE_TIME)
             continue
-        time = time_to_hover(flight)
-        outcome.append("never" if time is None else "hover")
-        hover[j] = np.nan if time is None else time
+        if task.plan is None:
+            time = time_to_hover(flight)
+            outcome.append("never" if time is None else "hover")
+            hover[j] = np.nan if time is None else time
+        else:
+            landing = touchdown(flight)
+            outcome.append(landing_outcome(landing))
+            figures[j] = dataclasses.astuple(landing)
         largest[j], final[j] = np.abs(flight.state).max(axis=0), flight.state[-1]
         saturation[j] = list(saturation_share(flight).values())
         if j in record:
             trajectories[j] = flight
-    return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories)
+    return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories, touchdown=figures)
+
+
+def _tipped_over(plant) -> bool:
+    """Whether anything but a skid touches the ground: the fuselage, the mission loop's tip-over."""
+    return any(not contact.part.startswith("skid") for contact in plant.contacts())
 
 
 def _flown(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
            record: Sequence[int] = ()) -> BatchResult:
     """The chunk's flights `indices` on `plant_name` as the campaign flies them: a built-in design's
     as a compiled batch in still air, one by one in real conditions; a controller of one's own's
-    one by one."""
+    one by one (a mission's on the MuJoCo plant, `fly_chunk`)."""
     if task.conditions is None and isinstance(design, ControllerDesign):
         return fly_batch(task.starts[indices], task.duration, design, [task.params[i] for i in indices], plant=plant_name,
                          record=record, height=task.height)
@@ -386,7 +499,9 @@ def _replaced(result: BatchResult, flights: np.ndarray, other: BatchResult) -> B
 def fly_chunk(task: ChunkTask) -> pa.Table:
     """The chunk's rows, flight-major then design: its flights on the reference model for each
     design, those that met the reference model's Euler singularity judged by their flight on the
-    MuJoCo plant instead (which has none), and the cross-checked ones again on the MuJoCo plant."""
+    MuJoCo plant instead (which has none), and the cross-checked ones again on the MuJoCo plant;
+    a mission's flights on the MuJoCo plant (the reference model has no ground contact), with
+    their touchdown figures."""
     here = software()
     if here != task.software:
         raise ResultsError(f"this worker runs {here}, the campaign {task.software}: the flights would not be the same bits; "
@@ -395,11 +510,13 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
     checked = np.flatnonzero(task.cross_check)
     everyone = np.arange(len(task.flights))
     for name, design in zip(task.names, task.designs):
-        reference = _flown(task, design, everyone, "reference")
+        judge = "reference" if task.plan is None else "mujoco"
+        reference = _flown(task, design, everyone, judge)
         singular = np.flatnonzero(np.array(reference.outcome) == "singular")
         result = _replaced(reference, singular, _flown(task, design, singular, "mujoco")) if len(singular) else reference
-        reasons = [_reason(*flight) for flight in zip(result.outcome, result.failed_at, result.impact_speed, result.final)]
-        judged_by = ["reference"] * len(task.flights)
+        landings = [None] * len(task.flights) if result.touchdown is None else [Touchdown(*row) for row in result.touchdown]
+        reasons = [_reason(*flight) for flight in zip(result.outcome, result.failed_at, result.impact_speed, result.final, landings)]
+        judged_by = [judge] * len(task.flights)
         for i in singular:
             met = reference.failed_at[i]
             reasons[i] += f"; on the MuJoCo plant, as the reference model met the 3-2-1 Euler singularity at t = {met:.2f} s"
@@ -420,6 +537,9 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
             "failed_at": pa.array(result.failed_at, from_pandas=True),
             "impact_speed": pa.array(result.impact_speed, from_pandas=True),
         }
+        if result.touchdown is not None:
+            columns |= {column: pa.array(result.touchdown[:, k], from_pandas=True)  # NaN -> null, as the times above
+                        for k, column in enumerate(TOUCHDOWN_COLUMNS.values())}
         columns |= {f"largest_{name}": result.largest[:, k] for k, name in enumerate(STATE_NAMES)}
         columns |= {f"saturation_{name}": result.saturation[:, k] for k, name in enumerate(INPUT_NAMES)}
         columns |= {f"final_{name}": result.final[:, k] for k, name in enumerate(STATE_NAMES)}

@@ -48,11 +48,22 @@ KINDS = {  # kind: (its place in ORDER, required fields, optional fields)
 def load_mission(path: str | Path, ground: float) -> FlightPlan:
     """The plan of the mission file at `path` over a ground at NED z `ground` [m]: the file's heights
     over the ground become NED z, the square starts where the take-off ends (or at the origin)."""
+    return mission_plan(read_mission(path), ground, path)
+
+
+def read_mission(path: str | Path) -> str:
+    """The text of the mission file at `path`; InputError, naming it, where it cannot be read."""
     path = Path(path)
     try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
+        return path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(f"cannot read the mission file {path}: {getattr(error, 'strerror', None) or error}") from None
+
+
+def mission_plan(text: str, ground: float, path: str | Path) -> FlightPlan:
+    """The plan of a mission file's `text` (read from `path`, which the errors name), as `load_mission`."""
+    try:
+        document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise InputError(f"the mission file {path} is not valid TOML: {error}") from None
     extra = sorted(set(document) - {"phase"})

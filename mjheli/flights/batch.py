@@ -9,10 +9,12 @@ the MuJoCo plant (`plant="mujoco"`) every 20 ms sample steps all flights with
 `mujoco.rollout` and the native callback, the controller compiled in between. One failing
 flight never stops the others.
 
-The plants fly in free air; with `height` a flight that comes down to the ground (NED z reaching
-`height` at a sample) is judged `ground` at that sample. The kernels do not know the ground: a
-flight whose largest |z| reaches `height` is flown again singly (the same kernels, as `record`
-does) and its samples are searched for the first one at or below the ground.
+The plants fly in free air; with `height` a flight that comes down to the ground is judged
+`ground` at the first sample where its skids' lowest point is at or below it
+(`mjheli.control.phases.skid_height`, where the mission loop judges it too). The kernels do not
+know the ground: a flight whose largest |z| comes within the skids' reach (`SKID_REACH`) of
+`height` is flown again singly (the same kernels, as `record` does) and its samples are searched
+for the first one with the skids at or below the ground.
 """
 
 from __future__ import annotations
@@ -26,24 +28,29 @@ import numpy as np
 from mjheli.conditions.flight_conditions import Conditions
 from mjheli.control.controller import SAMPLE_TIME, HoverController
 from mjheli.control.design import ControllerDesign, make_design
+from mjheli.control.phases import skid_height
 from mjheli.errors import InputError, MjheliError
 from mjheli.flights.closed_loop import FINAL, LARGEST, OUTCOME_WIDTH, SATURATION, fly_batch_kernel, stack_designs
 from mjheli.flights.flight import checked_duration, fly, saturation_share
-from mjheli.flights.mission import descent_speed
+from mjheli.flights.mission import check_above_ground, descent_speed
 from mjheli.flights.mujoco_batch import mujoco_batch
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.compiled import EULER_SINGULAR, NOT_FINITE, OK, ROTOR_DID_NOT_CONVERGE
 from mjheli.physics.params import R50, Params
-from mjheli.physics.state import Z, checked_state, checked_timestep
+from mjheli.physics.state import EULER, POSITION, Z, checked_state, checked_timestep
+from mjheli.plants.ground import SKID_ENDS, SKID_RADIUS
 from mjheli.plants.reference import MAX_EULER_TURN_PER_STEP
 from mjheli.plants.registry import make_plant
 
+# The farthest the skids' lowest point lies below the COG at any attitude [m]: the end sphere
+# farthest from the COG, plus its radius (models/r50.xml, `mjheli.plants.ground`).
+SKID_REACH = float(np.linalg.norm(SKID_ENDS, axis=1).max()) + SKID_RADIUS
 OUTCOMES = {OK: "never", NOT_FINITE: "diverged", ROTOR_DID_NOT_CONVERGE: "rotor", EULER_SINGULAR: "singular"}
 REASONS = {
     "hover": "reached hover and stayed until the end",
     "never": "flew to the end without settling in the hover box",
     "diverged": "the state stopped being finite",
-    "ground": "came down to the ground",
+    "ground": "came down to the ground",  # a skid reached it
     "rotor": "the rotor model met an impossible state",
     "singular": "the reference model met the 3-2-1 Euler singularity",
     "controller": "the controller failed: it raised, or gave no four finite inputs",  # one of one's own
@@ -63,6 +70,7 @@ class BatchResult:
     final: np.ndarray  # (N, N_STATES) last state
     trajectories: dict[int, Trajectory]  # the flights asked for with `record`, up to where each ended
     mujoco_warnings: tuple[str, ...] = ()  # what MuJoCo said during a MuJoCo batch (about failed flights)
+    touchdown: np.ndarray | None = None  # (N, 8) flights flown with a take-off and landing: `mjheli.flights.touchdown.Touchdown`'s figures
 
     def __len__(self) -> int:
         return len(self.outcome)
@@ -104,8 +112,8 @@ def fly_batch(
     made for each distinct parameter set. `record` lists flights whose `Trajectory` is kept too
     (flown again singly, the same kernels), up to where each ended: a failed flight to its last
     good sample, a `ground` flight to the ground; a flight that failed in its first step has
-    none. `height` [m]: the ground lies that far below z = 0 (NED, z down), and a flight that
-    reaches it is `ground` there; None: free air, no ground.
+    none. `height` [m]: the ground lies that far below z = 0 (NED, z down), and a flight whose
+    skids reach it at a sample is `ground` there; None: free air, no ground.
     """
     starts = np.array([checked_state(start) for start in np.atleast_2d(starts)])
     count = len(starts)
@@ -132,10 +140,11 @@ def fly_batch(
 
     if height is not None:
         height = Conditions(height=height).height  # a positive, finite number
-        below = np.flatnonzero(starts[:, Z] >= height)
-        if below.size:
-            raise InputError(f"flight {below[0]} starts at z = {starts[below[0], Z]:g} m, at or below the ground "
-                             f"({height:g} m below z = 0)")
+        for index, start in enumerate(starts):
+            try:
+                check_above_ground(start, height)  # as the mission loop checks its start
+            except InputError as error:
+                raise InputError(f"flight {index}: {error}") from None
 
     messages: list[str] = []
     if plant == "reference":
@@ -153,7 +162,8 @@ def fly_batch(
     largest, saturation, final = (table[:, LARGEST:SATURATION].copy(), table[:, SATURATION:FINAL].copy(),
                                   table[:, FINAL:OUTCOME_WIDTH].copy())
     samples = np.where(status == OK, n_rows - 1, failed_row).astype(int)  # flown after the start
-    reaching = [] if height is None else np.flatnonzero(largest[:, Z] >= height).tolist()  # at the ground, or as high above z = 0
+    # the skids within reach of the ground at some sample, or the COG as high above z = 0
+    reaching = [] if height is None else np.flatnonzero(largest[:, Z] >= height - SKID_REACH).tolist()
     trajectories = {}
     for index in sorted({*record, *reaching}):
         ground = height if index in reaching else None
@@ -207,9 +217,11 @@ def _looks(samples: int) -> list[int]:
 
 
 def _ground_strike(trajectory: Trajectory, height: float) -> int | None:
-    """The first sample at which the flight is at or below the ground `height` below z = 0; None if it never is."""
-    below = np.flatnonzero(trajectory.state[:, Z] >= height)
-    return int(below[0]) if below.size else None
+    """The first sample at which the flight's skids are at or below the ground `height` below z = 0
+    (`skid_height`, as the mission loop judges it); None if they never are."""
+    near = np.flatnonzero(trajectory.state[:, Z] >= height - SKID_REACH)  # the others cannot reach it
+    return next((int(row) for row in near if skid_height(height, trajectory.state[row, POSITION],
+                                                         *trajectory.state[row, EULER][:2]) <= 0.0), None)
 
 
 _PER_SAMPLE = ("time", "state", "commanded", "applied", "estimate", "measurement")  # a Trajectory's arrays of one row per sample

@@ -12,6 +12,10 @@ From a `Trajectory` flown with a `mjheli.control.phases.FlightPlan` (its `Missio
 - bounce: how high the skids' lowest point rises over the ground after the touchdown (0 when it
   never leaves it: the skids stay pressed in);
 - the largest roll and pitch while a skid is on the ground, before the take-off and after the touchdown.
+
+`exceeded` judges a touchdown by the limits of issue 24 (`LIMITS`), which the judged landings
+(tests/test_landing.py) and the landing campaigns (`mjheli campaign --mission`) hold it to;
+`landing_outcome` names the result as a campaign's row does (`LANDING_OUTCOMES`).
 """
 
 from __future__ import annotations
@@ -25,6 +29,26 @@ from mjheli.control.phases import LIFTOFF_SAMPLES, landing_point
 from mjheli.flights.trajectory import Trajectory
 from mjheli.physics.frames import body_to_earth, rotate
 from mjheli.physics.state import EULER, PHI, POSITION, THETA, VELOCITY
+
+# The judged landing's limits (issue 24).
+# "No tip-over" is a lean of at most 10 deg on the skids (tests/test_landing.py's judgement): the
+# COG passes over a skid, 0.35 m out at 0.55 m over the ground (models/r50.xml), only at
+# atan(0.35 / 0.55) = 32 deg of roll, so a helicopter within 10 deg still stands.
+LIMITS = {  # figure -> (limit, whether the figure must stay below it rather than at most at it, the limit in words)
+    "vertical_speed": (0.5, False, "at most 0.5 m/s down"),
+    "horizontal_speed": (0.3, False, "at most 0.3 m/s across"),
+    "position_error": (0.5, False, "within 0.5 m of the landing point"),
+    "bounce": (0.02, True, "under 2 cm"),
+    "ground_roll": (math.radians(10.0), True, "under 10 deg on the ground (no tip-over)"),
+    "ground_pitch": (math.radians(10.0), True, "under 10 deg on the ground (no tip-over)"),
+}
+# A landing campaign's outcomes of a flight that flew to its end (its failures are those of
+# `mjheli.flights.batch.REASONS`, and "never": it did not touch down by the end).
+LANDING_OUTCOMES = {
+    "landed": "touched down within the limits",
+    "rough landing": "touched down outside the limits",
+    "tipped over": "its fuselage touched the ground",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,3 +89,23 @@ def touchdown(trajectory: Trajectory) -> Touchdown:
         liftoff, float(trajectory.time[first]), max(v[2] for v in velocities), max(float(np.hypot(*v[:2])) for v in velocities),
         error, max(float(mission.height_over_ground[first:].max()), 0.0), roll, pitch,
     )
+
+
+def exceeded(figures: Touchdown) -> list[str]:
+    """The limits (`LIMITS`) a touchdown's figures break, each in words with its value; [] for a
+    judged landing. A NaN figure breaks its limit (no touchdown, or no time on the ground)."""
+    broken = []
+    for name, (limit, below, words) in LIMITS.items():
+        value = getattr(figures, name)
+        if not (value < limit if below else value <= limit):
+            shown = (f"{math.degrees(value):.2f} deg" if name.startswith("ground_") else
+                     f"{100 * value:.2f} cm" if name == "bounce" else f"{value:.3f} m" if name == "position_error" else f"{value:.3f} m/s")
+            broken.append(f"{name.replace('_', ' ')} {shown}, not {words}")
+    return broken
+
+
+def landing_outcome(figures: Touchdown) -> str:
+    """"landed" or "rough landing" (`exceeded`) for a flight that touched down, "never" for one that did not."""
+    if math.isnan(figures.touchdown_time):
+        return "never"
+    return "rough landing" if exceeded(figures) else "landed"
