@@ -127,8 +127,12 @@ def test_the_feedforward_is_the_linear_models_steady_state(design, params):
     np.testing.assert_allclose(model.A @ x_ref[:, rates] + model.B @ u_ref[:, rates], x_ref[:, steady], rtol=0, atol=1e-9)
     assert not x_ref[asked].any()
     assert x_ref[model.index("theta"), REFERENCE_NAMES.index("a_x")] == pytest.approx(-1.0 / params.g, rel=1e-3)
-    assert x_ref[model.index("phi"), REFERENCE_NAMES.index("a_y")] == pytest.approx(1.0 / params.g, rel=1e-3)
-    assert x_ref[model.index("r"), REFERENCE_NAMES.index("psi_dot")] == pytest.approx(1.0, rel=1e-3)
+    # laterally the trim's bank enters at first order: r50-flight.toml hangs rolled 4.3 deg for its tail
+    # rotor's 32 N (7 % of the weight, docs/model.md 20), which the lateral balance shares with gravity
+    bank = abs(math.sin(trim(params).state[EULER][0]))
+    assert x_ref[model.index("phi"), REFERENCE_NAMES.index("a_y")] == pytest.approx(1.0 / params.g, rel=max(1e-3, bank))
+    phi0, theta0 = trim(params).state[EULER][:2]  # a heading rate in a banked trim: r = cos(phi) cos(theta) psi' (4.26)
+    assert x_ref[model.index("r"), REFERENCE_NAMES.index("psi_dot")] == pytest.approx(math.cos(phi0) * math.cos(theta0), rel=1e-3)
 
 
 def test_a_zero_reference_leaves_every_float_as_without_it():
@@ -172,9 +176,10 @@ def test_a_steady_acceleration_is_flown_at_the_tilt_atan_a_over_g():
 
 def test_a_square_is_flown_round_its_corners_without_overshoot():
     """40 m square at 3 m/s, still air, ideal sensors, r50-flight, reference plant: cross-track
-    95th percentile 0.03 m and largest tilt 13.3 deg measured (the step-velocity guidance flew
-    1.90 m and 29.7 deg); held within 0.1 m and 15 deg (atan(2 / g) = 11.5 deg asked at the
-    acceleration limit, and the trim's roll)."""
+    95th percentile 0.03 m and largest tilt 12.7 deg beyond the trim's measured (the step-velocity
+    guidance flew 1.90 m and 29.7 deg); held within 0.1 m and 15 deg beyond the trim's tilt
+    (atan(2 / g) = 11.5 deg asked at the acceleration limit; the trim hangs rolled 4.3 deg for the
+    tail rotor's thrust, docs/model.md 20)."""
     square = Waypoints.square(40.0, (0.0, 0.0, 0.0), speed=3.0)
     hover = trim(FLIGHT_MODEL).state
     duration = math.ceil(Guidance(square, hover[POSITION], hover[EULER][2]).path_duration) + 2.0
@@ -182,7 +187,8 @@ def test_a_square_is_flown_round_its_corners_without_overshoot():
     error = path_error(flight.state[:, POSITION], square.points)
     tilt = np.degrees(np.arccos(np.cos(flight.state[:, 6]) * np.cos(flight.state[:, 7])))
     assert np.percentile(error, 95) < 0.1, np.percentile(error, 95)
-    assert tilt.max() < 15.0, tilt.max()
+    trimmed = math.degrees(math.acos(math.cos(hover[6]) * math.cos(hover[7])))
+    assert tilt.max() - trimmed < 15.0, (tilt.max(), trimmed)
     assert np.linalg.norm(flight.state[-1, :2]) < 0.1  # back at the start
 
 

@@ -31,10 +31,11 @@ from mjheli.control.phases import (
     skid_height,
 )
 from mjheli.errors import InputError
-from mjheli.flights.mission import controller_for, fly_mission
+from mjheli.flights.mission import controller_for, fly_mission, yaw_balanced_pedal
 from mjheli.flights.touchdown import exceeded, touchdown
 from mjheli.physics.params import MODEL_DIR, load_params
-from mjheli.physics.state import EULER, POSITION, PSI, U_COL
+from mjheli.physics.rotor import hub_height
+from mjheli.physics.state import EULER, POSITION, PSI, U_COL, U_PED
 from mjheli.plants.ground import SKID_DEFLECTION
 from mjheli.plants.registry import make_plant
 
@@ -84,6 +85,26 @@ def test_resting_state_rests_on_the_skids():
     assert sum(c.normal_force for c in plant.contacts()) == pytest.approx(params.m * params.g, rel=0.01)
 
 
+def test_at_flat_pitch_on_the_skids_it_is_still():
+    """The issue's stillness: at rest on the skids, the rotor at flat pitch and the pedal balancing its
+    profile torque (the tail rotor pushes 13 N sideways on r50-flight.toml), the COG drifts less than
+    1 mm/s and the heading turns less than 0.01 deg/s (docs/model.md 18.2: measured 0.75 mm/s)."""
+    params = load_params(MODEL_DIR / "r50-flight.toml")
+    start = resting_state(GROUND)
+    inputs = np.zeros(4)
+    inputs[U_PED] = yaw_balanced_pedal(params, inputs, start, hub_height(params.vector, GROUND, start[2], 0.0, 0.0),
+                                       params.input_limits)
+    plant = make_plant("mujoco", params)
+    plant.set_ground(GROUND)
+    plant.reset(start)
+    plant.step(inputs, n=1000)  # the contact settles in the first second
+    settled = plant.state
+    plant.step(inputs, n=2000)
+    drift = np.hypot(*(plant.state[:2] - settled[:2])) / 2.0
+    assert drift < 1e-3, drift
+    assert abs(math.degrees(plant.state[PSI] - settled[PSI])) / 2.0 < 0.01
+
+
 def test_a_hop_takes_off_and_lands_within_the_thresholds():
     """The default run's representative: calm air, seed 1, r50-flight.toml: take off to 3 m and land at the start."""
     flight = _fly("r50-flight", 0.0, 1, FlightPlan(TakeOff(3.0), None, 0.0, Landing()))
@@ -94,11 +115,11 @@ def test_a_hop_takes_off_and_lands_within_the_thresholds():
     assert 0.5 < figures.liftoff_time < 3.5  # the collective reaches the hover's (in ground effect) at 0.05 rad/s
     # the climb's top: 3 m within the position loop's error
     assert GROUND - SKID_DEPTH - flight.state[:, 2].min() == pytest.approx(3.0, abs=0.1)
-    # down, it stays still: the pedal balances the rotor's torque at flat pitch (measured: 1e-6 deg and
-    # 0.01 mm in the last 2 s; holding the touchdown pedal it turned 0.4 deg, MuJoCo's friction being soft)
+    # down, it stays still: the pedal balances the rotor's torque at flat pitch (holding the touchdown
+    # pedal it turned 0.4 deg in 2 s, MuJoCo's friction being soft), and it creeps under 1 mm/s
     last = slice(-round(2.0 / SAMPLE_TIME), None)
-    assert abs(np.degrees(np.ptp(np.unwrap(flight.state[last, PSI])))) < 0.01
-    assert np.ptp(flight.state[last, :2], axis=0).max() < 1e-4
+    assert abs(np.degrees(np.ptp(np.unwrap(flight.state[last, PSI])))) < 0.02
+    assert np.ptp(flight.state[last, :2], axis=0).max() < 2e-3
 
 
 @pytest.mark.slow

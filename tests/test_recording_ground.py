@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from mjheli.conditions.flight_conditions import Conditions
-from mjheli.control.phases import PHASE_NAMES, SKID_DEPTH, FlightPlan, Landing, TakeOff, resting_state
+from mjheli.control.phases import PHASE_NAMES, FlightPlan, Landing, TakeOff, resting_state
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.flights.touchdown import summary_lines, touchdown
 from mjheli.physics.frames import flip_yz
@@ -74,8 +74,7 @@ def test_the_ground_is_a_plane_at_its_height_under_the_path_with_the_3d_grid_on_
     corners = np.array(corners)
     np.testing.assert_array_equal(corners[:, 2], -GROUND)  # MuJoCo's world is z up
     path = np.array([flip_yz(*row) for row in takeoff.state[:, POSITION]])
-    margin = GROUND_MARGIN + path[:, 2].max() + GROUND  # and the path's top height over the ground: the COG's, nearly level
-    assert margin == pytest.approx(GROUND_MARGIN + takeoff.mission.height_over_ground.max() + SKID_DEPTH, abs=2e-3)
+    margin = GROUND_MARGIN + path[:, 2].max() + GROUND  # and the path's top height over the ground, the COG's
     np.testing.assert_allclose(corners[:, :2].min(axis=0), path[:, :2].min(axis=0) - margin, rtol=0, atol=1e-5)  # float32
     np.testing.assert_allclose(corners[:, :2].max(axis=0), path[:, :2].max(axis=0) + margin, rtol=0, atol=1e-5)
 

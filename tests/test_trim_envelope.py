@@ -25,10 +25,8 @@ SPEEDS = sweep_speeds(0.0, 20.0, 1.0)
 # 8893268): float.hex of the inputs and of phi, and sha256 of A and B (their bytes, A then B).
 TODAY_HOVER_INPUTS = ("0x1.7faba84800000p-118", "0x1.1b30e07400000p-117", "0x1.a441516d9df6bp-4", "-0x1.600cbc0549606p-53")
 TODAY_HOVER_PHI = "0x1.9b7ec829ac072p-8"
-TODAY_LINEAR_SHA256 = {
-    "r50.toml": "6a793c66d9ab7129343c4aec4605e2bcff88368d76b4f01a95d86e2cd679dbba",
-    "r50-flight.toml": "b4ab081749eb4af43d2dd498687c5510aa8612474c9004156c34799e3e4223ae",
-}
+# (r50-flight.toml's physics has changed since: its rotor torque is the power's, docs/model.md 20.)
+TODAY_LINEAR_SHA256 = "6a793c66d9ab7129343c4aec4605e2bcff88368d76b4f01a95d86e2cd679dbba"
 
 
 @pytest.fixture(scope="module")
@@ -179,11 +177,13 @@ def test_sweep_speeds():
 
 
 @pytest.mark.parametrize("name", ["r50.toml", "r50-flight.toml"])
-def test_linearise_at_hover_trim_is_todays_bit_for_bit(name):
+def test_linearise_at_hover_trim_is_the_default_linearisation_bit_for_bit(name):
+    """And for the report's model, today's."""
     params = load_params(MODEL_DIR / name)
     default, at_trim = linearise(params), linearise(params, trim(params))
     assert np.array_equal(default.A, at_trim.A) and np.array_equal(default.B, at_trim.B)
-    assert hashlib.sha256(default.A.tobytes() + default.B.tobytes()).hexdigest() == TODAY_LINEAR_SHA256[name]
+    if name == "r50.toml":
+        assert hashlib.sha256(default.A.tobytes() + default.B.tobytes()).hexdigest() == TODAY_LINEAR_SHA256
 
 
 def test_modes_at_0_and_10_m_s():

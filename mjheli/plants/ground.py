@@ -44,6 +44,12 @@ GROUND_FRICTION = 0.8  # sliding: aluminium tubes on dry asphalt or short grass,
 # deflection no longer follows from a stiffness (docs/model.md 18.2).
 CONTACT_IMPEDANCE = 0.001
 LOADED_CONTACTS = 4  # the skids' end spheres carry the weight on level ground: 4 contacts
+# MuJoCo's friction rows have no position term: a side force F makes the resting helicopter creep at
+# F / (4 c r), r the ratio of the friction rows' impedance to the normal's (elliptic cones, MuJoCo's
+# impratio), which multiplies their damping. The largest stable r: the fastest friction mode, the
+# roll over the contact points a depth h below the COG, damps at 4 r c h^2 / I_xx, and RK4 holds
+# up to 2.8 of it per step; this keeps it at 2.2 (docs/model.md 18.2).
+FRICTION_STEP_RATE = 2.2
 
 
 def _skid_geometry() -> tuple[np.ndarray, float]:
@@ -74,6 +80,14 @@ def skid_spring(mass: float, g: float) -> tuple[float, float]:
     and the heave mode on them (stiffness N k) has the damping ratio zeta, c = 2 zeta sqrt(N k m) / N."""
     stiffness = mass * g / (LOADED_CONTACTS * SKID_DEFLECTION)
     return stiffness, 2.0 * SKID_DAMPING_RATIO * math.sqrt(LOADED_CONTACTS * stiffness * mass) / LOADED_CONTACTS
+
+
+def friction_impedance_ratio(mass: float, g: float, I_xx: float, timestep: float) -> float:
+    """MuJoCo's impratio for the skids: the friction rows' damping r times the normal's, with the roll
+    over the contact points (`SKID_ENDS` and `SKID_RADIUS` below the COG) damped at FRICTION_STEP_RATE
+    per `timestep`: r = rate I_xx / (4 c h^2 dt), c of `skid_spring`."""
+    depth = float(SKID_ENDS[:, 2].max()) + SKID_RADIUS
+    return FRICTION_STEP_RATE * I_xx / (LOADED_CONTACTS * skid_spring(mass, g)[1] * depth**2 * timestep)
 
 
 def contact_parameters(mass: float, g: float, inverse_weight: float) -> tuple[np.ndarray, np.ndarray]:

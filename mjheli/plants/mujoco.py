@@ -94,6 +94,7 @@ def load_model(params: Params = R50, timestep: float = 0.001) -> mujoco.MjModel:
     spec.option.gravity = [0.0, 0.0, -params.g]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC  # the normal force apart from the friction (docs/model.md 18.2)
+    spec.option.impratio = ground.friction_impedance_ratio(params.m, params.g, params.I_xx, timestep)
     spec.nuserdata = native_callback.USERDATA_SIZE
     flags = spec.option.disableflags | mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_AUTORESET
     # The compiler runs the control callback on scratch data, which a Python callback cannot take;
