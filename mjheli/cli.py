@@ -382,6 +382,9 @@ def _parser() -> argparse.ArgumentParser:
                       "--square, within +-2 pi (default: the heading at the start)")
     real.add_argument("--turn-at", type=_number, default=None, metavar="S",
                       help="time [s] at which the turn to --heading begins, before the flight ends (default 0)")
+    real.add_argument("--face-course", action="store_true",
+                      help="with --waypoints or --square, turn at rest before each leg to face along it, so the flight is "
+                      "forward (what the scheduled design's trims fly); not with --heading")
     ground = fly.add_argument_group(
         "take-off and landing", "from rest on the skids on the ground --height below z = 0, and back onto it "
         "(mjheli.control.phases; the MuJoCo plant)")
@@ -698,11 +701,14 @@ def _waypoints(args: argparse.Namespace, square_start=(0.0, 0.0, 0.0)) -> Waypoi
     if args.hold is None and args.waypoints is None and args.square is None:
         for option, value, what in (("--speed", args.speed, "the speed along a path"), ("--heading", args.heading, "the heading to hold"),
                                     ("--turn-at", args.turn_at, "the time of the turn"),
-                                    ("--limit", args.limit, "a limit of the path's reference")):
+                                    ("--limit", args.limit, "a limit of the path's reference"),
+                                    ("--face-course", args.face_course or None, "facing the course")):
             if value is not None:
                 raise InputError(f"argument {option}: {what} needs --hold, --waypoints or --square")
         return None
-    options = {"speed": Waypoints.speed if args.speed is None else args.speed}
+    options = {"speed": Waypoints.speed if args.speed is None else args.speed, "face_course": args.face_course}
+    if args.face_course and args.heading is not None:
+        raise InputError("argument --face-course: the heading follows the course, so --heading cannot be held besides")
     try:
         if args.heading is not None:
             options["heading"] = checked_heading(args.heading)

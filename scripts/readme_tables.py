@@ -20,7 +20,9 @@ policy's training record (scripts/train_ppo.py) between `<!-- ppo start -->` and
 with --landing it flies scripts/landing.py's judged take-offs and landings (about 10 min) and
 writes their table between `<!-- landing start -->` and `<!-- landing end -->`; with --trim it writes
 scripts/trim_sweep.py's modes across airspeed (about 10 s) between `<!-- trim start -->` and
-`<!-- trim end -->`, and its trim curves and root locus to docs/figures/.
+`<!-- trim end -->`, and its trim curves and root locus to docs/figures/; with --envelope it flies
+scripts/envelope_flights.py's judged flights of the scheduled and the derived design (about 15 min
+here) and writes their table between `<!-- envelope start -->` and `<!-- envelope end -->`.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -57,6 +59,7 @@ PAPER_START, PAPER_END = "<!-- paper start -->", "<!-- paper end -->"
 PPO_START, PPO_END = "<!-- ppo start -->", "<!-- ppo end -->"
 LANDING_START, LANDING_END = "<!-- landing start -->", "<!-- landing end -->"
 TRIM_START, TRIM_END = "<!-- trim start -->", "<!-- trim end -->"
+ENVELOPE_START, ENVELOPE_END = "<!-- envelope start -->", "<!-- envelope end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -199,7 +202,7 @@ def ppo_block() -> str:
 
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
         campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False, landing: bool = False,
-        trim: bool = False) -> str:
+        trim: bool = False, envelope: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
     it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
     `flight_id`, the comparison with the identified R-50."""
@@ -212,6 +215,8 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
         _rewrite(readme, _script("landing").table(), LANDING_START, LANDING_END)
     if trim:
         _rewrite(readme, _script("trim_sweep").run(figures=FIGURES), TRIM_START, TRIM_END)
+    if envelope:
+        _rewrite(readme, _script("envelope_flights").table(), ENVELOPE_START, ENVELOPE_END)
     if paper:
         block = paper_block()
         _rewrite(readme, block, PAPER_START, PAPER_END)
@@ -256,9 +261,11 @@ def main(argv=None) -> None:
                         help="also fly scripts/landing.py's judged take-offs and landings and write their table")
     parser.add_argument("--trim", action="store_true",
                         help="also write scripts/trim_sweep.py's modes across airspeed, its trim curves and root locus")
+    parser.add_argument("--envelope", action="store_true",
+                        help="also fly scripts/envelope_flights.py's judged flights of the scheduled design and write their table")
     args = parser.parse_args(argv)
     print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper,
-              args.landing, args.trim))
+              args.landing, args.trim, args.envelope))
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from mjheli.control.design import REFERENCE_NAMES, SAMPLE_TIME, ControllerDesign, make_design
+from mjheli.control.design import REFERENCE_NAMES, SAMPLE_TIME, ControllerDesign, ScheduledDesign, make_design
 from mjheli.control.interface import OBSERVED_MEASUREMENT
 from mjheli.errors import InputError
 from mjheli.physics.compiled import kernel
@@ -35,13 +35,16 @@ def predict_into(a, x_hat, y, u, reference):
     """Advance the predictor `x_hat` in place with output and applied input, both deviations (10.38):
     x^(k+1) = Phi x^(k) + Gamma u(k) + Gamma_d d + K (y(k) - H x^(k)) [+ Gamma_c c(y)] - Gamma_ref r.
 
-    c(y) = (-q w + r v, p w - r u, -p v + q u) from the measured velocities and rates, where
-    the design feeds them (`a.coriolis`, the derived design): at u = 14 m/s or w = 60 m/s these
-    products are metres per second squared, and a predictor without them explains them away as
-    a wrong roll or pitch. r is the reference manoeuvre (REFERENCE_NAMES, of which the first
-    four act here): where the fed velocities and heading are errors against an accelerating
-    velocity and a turning heading, the errors' derivatives are the helicopter's less these, a
-    known input. `a` is `ControllerDesign.arrays`.
+    c(y) = (-q w + r v, p w - r u, -p v + q u) from the measured velocities' and rates' deviations
+    from the operating point, where the design feeds them (`a.coriolis`, the derived design): at
+    u = 14 m/s or w = 60 m/s these products are metres per second squared, and a predictor
+    without them explains them away as a wrong roll or pitch. About a steady flight with no
+    rates (the trims the designs are made at) the products of the full velocities and rates are
+    these plus terms linear in y, which the linear model holds; at hover, where the operating
+    velocity and rates are 0, they are the products of the measured values. r is the reference
+    manoeuvre (REFERENCE_NAMES, of which the first four act here): where the fed velocities and
+    heading are errors against an accelerating velocity and a turning heading, the errors'
+    derivatives are the helicopter's less these, a known input. `a` is `ControllerDesign.arrays`.
     """
     n, m = x_hat.shape[0], y.shape[0]
     innovation = np.empty(m)
@@ -52,9 +55,7 @@ def predict_into(a, x_hat, y, u, reference):
         innovation[i] = total
     c0 = c1 = c2 = 0.0
     if a.coriolis:
-        y0 = a.operating_outputs
-        u_b, v_b, w_b = y[0] + y0[0], y[1] + y0[1], y[2] + y0[2]
-        p, q, r = y[3] + y0[3], y[4] + y0[4], y[5] + y0[5]
+        u_b, v_b, w_b, p, q, r = y[0], y[1], y[2], y[3], y[4], y[5]
         c0, c1, c2 = -q * w_b + r * v_b, p * w_b - r * u_b, -p * v_b + q * u_b
     following = np.empty(n)
     for i in range(n):
@@ -135,8 +136,9 @@ class HoverController:
 
     Parameters
     ----------
-    design : "derived", "paper", "governed" or a ControllerDesign
-        A registered design name (`mjheli.control.design.DESIGNS`), made for `params`, or a design.
+    design : "derived", "paper", "governed", "scheduled" or a ControllerDesign
+        A registered design name (`mjheli.control.design.DESIGNS`), made for `params`, or a design;
+        a scheduled one flies about the flight `operate_at` sets (hover until then).
     params : Params
         Helicopter parameters a named design is made for (ignored for a ready design).
 
@@ -146,8 +148,6 @@ class HoverController:
 
     def __init__(self, design: str | ControllerDesign = "derived", params: Params = R50):
         self.spec: ControllerDesign = make_design(design, params) if isinstance(design, str) else design
-        self._arrays = self.spec.arrays
-        self._estimate_offset = self.spec.estimate_offset
         self.reset()
 
     # the design's name and parts, for callers that knew the controller before the split
@@ -177,7 +177,7 @@ class HoverController:
 
     @property
     def estimate(self) -> np.ndarray:
-        return self._x_hat + self._estimate_offset
+        return self._x_hat + self._arrays.estimate_offset
 
     @property
     def started(self) -> bool:
@@ -189,11 +189,44 @@ class HoverController:
         """x_i of (10.28), one per name in `spec.weights.integrated`."""
         return self._x_i.copy()
 
+    @property
+    def scheduled(self) -> bool:
+        """Whether the design is a schedule of designs over steady flights (`operate_at` moves its operating point)."""
+        return isinstance(self.spec, ScheduledDesign)
+
+    @property
+    def operating_point(self) -> np.ndarray:
+        """The operating point of each estimated state (`estimate_names`), absolute: the trim flown about."""
+        return self._arrays.estimate_offset
+
     def reset(self) -> None:
-        """Estimate at the operating point, integrators empty."""
+        """Estimate at the design's operating point (a scheduled design's: hover), integrators empty."""
+        self._arrays, self._flight = self.spec.arrays, (0.0, 0.0)
         self._x_hat = np.zeros(len(self.spec.state_names))
         self._x_i = np.zeros(len(self.spec.integrated))
         self._started = False
+
+    def operate_at(self, speed: float, climb: float) -> None:
+        """Fly a scheduled design about its designs interpolated at horizontal airspeed `speed` and
+        climb `climb` [m/s] (`ScheduledDesign.arrays_at`) from the next sample on; InputError for a
+        design that is not scheduled, or beyond its grid.
+
+        Bumpless: the estimate is carried over absolute, its deviation taken from the new
+        operating point, except the measured velocities' (u, v, w): the operating velocity is the
+        one asked (`mjheli.flights.mission`), whose changes the predictor already follows as the
+        reference's known input, so their deviations carry over as they are. The integrators are
+        kept. Every array is continuous in the flight asked, so the command moves by O(step) when
+        the operating point moves by a step, and not at all across a grid point."""
+        if not self.scheduled:
+            raise InputError(f"the {self.spec.name} design has one operating point: operating points are the scheduled design's")
+        if (speed, climb) == self._flight:
+            return
+        arrays = self.spec.arrays_at(speed, climb)
+        self._flight = (speed, climb)
+        shift = self._arrays.estimate_offset - arrays.estimate_offset
+        shift[[self.spec.model.index(name) for name in ("u", "v", "w")]] = 0.0
+        self._x_hat += shift
+        self._arrays = arrays
 
     def saturate(self, inputs) -> np.ndarray:
         """Clip the four finite inputs to the actuator ranges of the design's parameter file (Table 9.1)."""

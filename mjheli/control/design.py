@@ -31,6 +31,9 @@ The designs:
   charge with the output clipped to `GOVERNED_INTEGRAL_LIMITS` (see `governed_design`). Inside
   the bounds it is the derived design; outside, each large error is answered as if it were at
   its bound, so the commands stay where the linear design holds.
+- ``"scheduled"`` (`ScheduledDesign`): the derived design made at each trim of a grid of speeds
+  and climbs (`SCHEDULE_SPEEDS`, `SCHEDULE_CLIMBS`), interpolated on the flight the position loop
+  asks (`mjheli.flights.mission`); at hover, and without a path, it is the derived design.
 
 Why the derived design integrates four outputs, not seven: with four inputs, at most four
 integrators can be placed. The integrals of p, q, r duplicate phi, theta, psi (phi' = p), so
@@ -42,7 +45,7 @@ solves this exactly: it splits z into a stabilisable part and the input-invarian
 exogenous signals, which is the limit the report's recursion converges to.
 
 A design is made once by one function per design (`DESIGNS`: `paper_design`, `derived_design`,
-`governed_design`, `paper_simulink_design`, `paper_heading_design`) and never
+`governed_design`, `paper_simulink_design`, `paper_heading_design`, `scheduled_design`) and never
 changes; `mjheli.control.controller.HoverController` runs one. To add a
 design, write a function ``(params) -> ControllerDesign`` and register it in `DESIGNS`.
 """
@@ -58,6 +61,7 @@ import numpy as np
 import scipy.linalg
 
 from mjheli.control.linear import DiscreteModel, LinearModel, discretise, linearise, paper_model, zero_order_hold
+from mjheli.control.trim import trim
 from mjheli.errors import InputError
 from mjheli.physics.params import R50, Params
 from mjheli.physics.state import MEASUREMENT_NAMES, STATE_NAMES
@@ -444,21 +448,120 @@ def governed_design(params: Params = R50) -> ControllerDesign:
     )
 
 
+# The scheduled design's grid of steady flights (level and climbing at 2 m/s either way; trims of
+# docs/model.md 19): 2.5 m/s apart in speed, where the derived hover design's pitch trim moves by
+# at most 0.07 rad (models/r50-flight.toml, 17.5 to 20 m/s), a seventh of its accepted 0.5 rad
+# (DERIVED_STATE_DEVIATION), so that the linear interpolation between two designs stays inside
+# what each one holds; up to 20 m/s, a third beyond the 15 m/s the judged flights ask.
+SCHEDULE_SPEEDS = (0.0, 2.5, 5.0, 7.5, 10.0, 12.5, 15.0, 17.5, 20.0)  # m/s, horizontal airspeed
+SCHEDULE_CLIMBS = (-2.0, 0.0, 2.0)  # m/s, up
+
+
+def _grid(values, what: str, unit: str) -> np.ndarray:
+    """A schedule's axis: finite, strictly increasing and holding 0 (the hover point), or an InputError."""
+    axis = np.array(values, dtype=float).ravel()
+    if axis.size == 0 or not np.all(np.isfinite(axis)) or np.any(np.diff(axis) <= 0.0) or 0.0 not in axis:
+        raise InputError(f"the schedule's {what} must be finite, strictly increasing and include 0 {unit}, got {values!r}")
+    return axis
+
+
+def _bracket(axis: np.ndarray, value: float) -> tuple[int, float]:
+    """(i, w): `value` = (1 - w) axis[i] + w axis[i + 1], w in [0, 1); w = 0 at a grid point (the last: i = its index)."""
+    i = int(np.searchsorted(axis, value, side="right")) - 1
+    if i >= len(axis) - 1:
+        return len(axis) - 1, 0.0
+    return i, (value - axis[i]) / (axis[i + 1] - axis[i])
+
+
+def _blend(a: DesignArrays, b: DesignArrays, w: float, varying: tuple[int, ...]) -> DesignArrays:
+    """a + w (b - a) in the fields `varying` (the others, equal on the whole grid: flags, indices, limits, some
+    infinite, as they are); a itself at w = 0."""
+    if w == 0.0:
+        return a
+    fields = list(a)
+    for k in varying:
+        fields[k] = a[k] + w * (b[k] - a[k])
+    return DesignArrays(*fields)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ScheduledDesign(ControllerDesign):
+    """LQ designs at a grid of steady flights, interpolated on the flight asked (`arrays_at`).
+
+    Its own fields are the hover design's (the grid point at speed 0, climb 0, which is the
+    derived design), so that without a path it flies as `derived` does; `grid[j][i]` is the
+    design at SCHEDULE_CLIMBS[j], SCHEDULE_SPEEDS[i] (or the axes given), each made as `derived`
+    is, linearised at that trim."""
+
+    speeds: np.ndarray  # (n_V,) m/s
+    climbs: np.ndarray  # (n_W,) m/s
+    grid: tuple[tuple[ControllerDesign, ...], ...]  # [climb][speed]
+
+    def arrays_at(self, speed: float, climb: float) -> DesignArrays:
+        """The designs' arrays interpolated bilinearly at `speed` and `climb` [m/s] (gains, models,
+        trim inputs and operating point alike), exactly a grid design's at its point; an
+        InputError beyond the grid."""
+        for value, axis, what in ((speed, self.speeds, "speed"), (climb, self.climbs, "climb")):
+            if not axis[0] <= value <= axis[-1]:
+                raise InputError(f"the scheduled design has no trim at {what} {value:g} m/s: its grid spans "
+                                 f"{axis[0]:g} to {axis[-1]:g} m/s")
+        i, along = _bracket(self.speeds, speed)
+        j, up = _bracket(self.climbs, climb)
+        rows = [_blend(self.grid[k][i].arrays, self.grid[k][min(i + 1, len(self.speeds) - 1)].arrays, along, self._varying)
+                for k in (j, min(j + 1, len(self.climbs) - 1))]
+        return _blend(*rows, up, self._varying)
+
+    @functools.cached_property
+    def _varying(self) -> tuple[int, ...]:
+        """The DesignArrays fields that differ somewhere on the grid."""
+        first = self.grid[0][0].arrays
+        return tuple(k for k in range(len(first)) if any(not np.array_equal(first[k], d.arrays[k]) for row in self.grid for d in row))
+
+
+def scheduled_design(params: Params = R50, speeds=SCHEDULE_SPEEDS, climbs=SCHEDULE_CLIMBS) -> ScheduledDesign:
+    """The derived design made at each trim of the grid `speeds` x `climbs` [m/s] (straight and
+    level or climbing, still air): linearised there, the derived weights, integrators and choices.
+    The trims and linearisations come from the physics of `params`, never from stored figures, and
+    are made once per params and grid in a process (`_scheduled`): 27 designs take about 4 s."""
+    speed_axis, climb_axis = _grid(speeds, "speeds", "m/s"), _grid(climbs, "climbs", "m/s")
+    if speed_axis[0] < 0.0:
+        raise InputError(f"the schedule's speeds are airspeeds, at least 0 m/s, got {speeds!r}")
+    return _scheduled(params, tuple(speed_axis), tuple(climb_axis))
+
+
+@functools.lru_cache(maxsize=8)
+def _scheduled(params: Params, speeds: tuple[float, ...], climbs: tuple[float, ...]) -> ScheduledDesign:
+    def at(speed: float, climb: float) -> ControllerDesign:
+        model = linearise(params, trim(params, speed=speed, climb=climb))
+        return _design("derived", model, derived_weights(model.state_names, params), params,
+                       anti_windup=True, starts_from_measurement=True, coriolis=True)
+
+    grid = tuple(tuple(at(speed, climb) for speed in speeds) for climb in climbs)
+    hover = grid[climbs.index(0.0)][speeds.index(0.0)]
+    fields = {field.name: getattr(hover, field.name) for field in dataclasses.fields(ControllerDesign)}
+    return ScheduledDesign(**(fields | {"name": "scheduled"}), speeds=np.array(speeds), climbs=np.array(climbs), grid=grid)
+
+
 def with_noise(design: ControllerDesign, R_ex: np.ndarray, R_ey: np.ndarray) -> ControllerDesign:
     """`design` with its Kalman predictor redesigned for process-noise variances `R_ex` (one per
     design state) and measurement-noise variances `R_ey` (one per MEASUREMENT_NAMES), both per
     sample: real sensors in place of the design's own choice. The regulator, the bounds and
-    everything else stay."""
+    everything else stay; a scheduled design's every grid design likewise."""
     weights = dataclasses.replace(design.weights, R_ex=np.array(R_ex, dtype=float), R_ey=np.array(R_ey, dtype=float))
-    return dataclasses.replace(design, weights=weights, K=predictor_gain(design.plant, weights.R_ex, weights.R_ey))
+    noisy = dataclasses.replace(design, weights=weights, K=predictor_gain(design.plant, weights.R_ex, weights.R_ey))
+    if isinstance(design, ScheduledDesign):
+        return dataclasses.replace(noisy, grid=tuple(tuple(with_noise(d, R_ex, R_ey) for d in row) for row in design.grid))
+    return noisy
 
 
 DESIGNS: dict[str, Callable[[Params], ControllerDesign]] = {
     "derived": derived_design, "paper": paper_design, "governed": governed_design,
-    "paper-simulink": paper_simulink_design, "paper-heading": paper_heading_design,
+    "paper-simulink": paper_simulink_design, "paper-heading": paper_heading_design, "scheduled": scheduled_design,
 }
 PAPER_VARIANTS = ("paper-simulink", "paper-heading")  # compared in their own table (docs/model.md 17)
-BASE_DESIGNS = tuple(name for name in DESIGNS if name not in PAPER_VARIANTS)  # the README's other tables'
+# The README's other tables': without a path the scheduled design flies its hover point, the derived
+# design, so it has its own table (scripts/envelope_flights.py).
+BASE_DESIGNS = tuple(name for name in DESIGNS if name not in (*PAPER_VARIANTS, "scheduled"))
 
 
 

@@ -16,7 +16,8 @@ rounded turn leaves the path by v^2 / a times (sqrt(2) - 1) at a right angle (1.
 speed follows a jerk-limited rest-to-rest profile (`rest_to_rest`), cruising at the speed limit
 where the leg is long enough. Legs that go on in the same direction are flown as one. The
 heading turns the shorter way to the one asked, at the bounded yaw rate and yaw acceleration,
-then holds.
+then holds; or, with `face_course`, turns so at rest before each stretch to the stretch's
+course, so that the helicopter flies forward (the scheduled design's trims, `mjheli.control.design`).
 """
 
 from __future__ import annotations
@@ -79,8 +80,9 @@ def checked_heading(value) -> float:
 class Waypoints:
     """Points to fly through, (k, 3) NED [m]; `speed` [m/s] limits the asked horizontal and
     vertical velocity; `gain` [1/s] turns position error into velocity; `heading` [rad] is turned
-    to from `turn_time` [s] on and then held (None: the heading at the start); `limits` bound the
-    reference's manoeuvres."""
+    to from `turn_time` [s] on and then held (None: the heading at the start), or with
+    `face_course` the heading turns at rest before each stretch to its course (a vertical stretch
+    keeps the heading); `limits` bound the reference's manoeuvres."""
 
     points: np.ndarray
     speed: float = 2.0
@@ -88,6 +90,7 @@ class Waypoints:
     heading: float | None = None
     turn_time: float = 0.0
     limits: GuidanceLimits = GuidanceLimits()
+    face_course: bool = False
 
     def __post_init__(self) -> None:
         try:
@@ -112,6 +115,10 @@ class Waypoints:
             raise InputError(f"the turn's start time must not be negative, got {self.turn_time!r} s")
         if not isinstance(self.limits, GuidanceLimits):
             raise InputError(f"waypoint limits must be GuidanceLimits, got {self.limits!r}")
+        if not isinstance(self.face_course, bool):
+            raise InputError(f"waypoint face_course must be True or False, got {self.face_course!r}")
+        if self.face_course and (self.heading is not None or self.turn_time):
+            raise InputError("waypoints that face their course turn at each stretch: give no heading or turn time besides")
         object.__setattr__(self, "points", points)
 
     @classmethod
@@ -222,17 +229,30 @@ class Guidance:
         self.waypoints = waypoints
         limits = waypoints.limits
         self._stretches = []  # (start time, start point, unit direction, Profile) of each straight stretch
-        time = 0.0
+        self._turns = []  # (start time, heading at its start, sign, Profile) of each turn of the heading
+        time, course = 0.0, float(heading)
         for start, end in _straight_stretches(np.vstack([np.asarray(position, dtype=float), waypoints.points])):
             length = float(np.linalg.norm(end - start))
+            if waypoints.face_course:  # turn at rest to the stretch's course first
+                north, east = end[:2] - start[:2]
+                turn_time, before = time, course
+                course = math.atan2(east, north) if math.hypot(north, east) > STRAIGHT_ON * length else course
+                time += self._add_turn(turn_time, before, math.remainder(course - before, 2.0 * math.pi))
             profile = rest_to_rest(length, waypoints.speed, limits.acceleration, limits.jerk)
             self._stretches.append((time, start, (end - start) / length, profile))
             time += profile.duration
         self._end = waypoints.points[-1]
-        self._start_heading = float(heading)
-        turn = 0.0 if waypoints.heading is None else math.remainder(waypoints.heading - heading, 2.0 * math.pi)  # the shorter way
-        self._turn_sign = math.copysign(1.0, turn)
-        self._turn = rest_to_rest(abs(turn), limits.yaw_rate, limits.yaw_acceleration)
+        if not waypoints.face_course:
+            turn = 0.0 if waypoints.heading is None else math.remainder(waypoints.heading - heading, 2.0 * math.pi)  # the shorter way
+            self._add_turn(waypoints.turn_time, float(heading), turn)
+        elif not self._turns:  # no stretch: hold the heading
+            self._add_turn(0.0, float(heading), 0.0)
+
+    def _add_turn(self, start: float, heading: float, turn: float) -> float:
+        """Plan a turn by `turn` [rad] from `heading` at time `start` [s]; its duration."""
+        profile = rest_to_rest(abs(turn), self.waypoints.limits.yaw_rate, self.waypoints.limits.yaw_acceleration)
+        self._turns.append((start, heading, math.copysign(1.0, turn), profile))
+        return profile.duration
 
     @property
     def path_duration(self) -> float:
@@ -245,13 +265,14 @@ class Guidance:
     def reference(self, time: float) -> Reference:
         position, motion = self._end.copy(), np.zeros((3, 3))  # velocity, acceleration, jerk
         for start, point, direction, profile in reversed(self._stretches if time < self.path_duration else []):
-            if time >= start or start == 0.0:
+            if time >= start or start == self._stretches[0][0]:  # the first stretch also before it starts
                 s, *rates = profile.at(time - start)
                 position, motion = point + s * direction, np.outer(rates, direction)
                 break
-        angle, rate, acceleration, _ = self._turn.at(time - self.waypoints.turn_time)
-        heading = math.remainder(self._start_heading + self._turn_sign * angle, 2.0 * math.pi)
-        return Reference(position, *motion, heading, self._turn_sign * rate, self._turn_sign * acceleration)
+        start, before, sign, turn = next((t for t in reversed(self._turns) if time >= t[0]), self._turns[0])
+        angle, rate, acceleration, _ = turn.at(time - start)
+        heading = math.remainder(before + sign * angle, 2.0 * math.pi)
+        return Reference(position, *motion, heading, sign * rate, sign * acceleration)
 
     def velocity(self, reference: Reference, position: np.ndarray) -> np.ndarray:
         """The reference velocity plus `gain` times the error against the reference position,

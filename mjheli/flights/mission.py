@@ -10,7 +10,9 @@ sample it
 2. with `Waypoints`, asks the position loop (`mjheli.control.guidance`) for a velocity from the
    filter's position, and hands the hover controller the measured velocity less the asked one, the
    heading less the reference's (turning at a bounded rate to the one to hold), and the
-   reference's acceleration and heading rate, and their rates, as its feedforward;
+   reference's acceleration and heading rate, and their rates, as its feedforward; a scheduled
+   design (`mjheli.control.design.ScheduledDesign`) flies about the trim of the asked velocity
+   (`operating_flight`), the velocity error the deviation from it;
 3. commands, saturates, and flies the command for 20 ms through the servos (`Conditions.servos`,
    at the plant's step) in the air of that sample (`mjheli.conditions.flight_conditions`: steady wind at the height
    flown plus Dryden gusts for the height and airspeed flown, held over the sample), which both plants
@@ -124,6 +126,30 @@ def descent_speed(state: np.ndarray) -> float:
     return float(rotate(body_to_earth(*map(float, state[EULER])), *map(float, state[VELOCITY]))[2])
 
 
+def operating_flight(asked: np.ndarray, heading: float) -> tuple[float, float]:
+    """The steady flight a scheduled design flies about, from the position loop's asked NED velocity
+    [m/s] and the path's heading [rad]: (speed, climb), the asked velocity along the heading (its
+    trims fly forward at no sideslip; 0 for one asked backwards, which the hover design flies) and
+    up."""
+    forward = float(asked[0]) * math.cos(heading) + float(asked[1]) * math.sin(heading)
+    return max(forward, 0.0), -float(asked[2])
+
+
+def _operating_velocity(controller: HoverController) -> np.ndarray:
+    """The body velocity of the trim a scheduled design flies about [m/s]: fed back on top of the
+    velocity error, as the controller takes its measurement whole (0 for the hover designs)."""
+    names = controller.estimate_names
+    return controller.operating_point[[names.index(name) for name in ("u", "v", "w")]]
+
+
+def _check_schedule(controller: HoverController, waypoints: Waypoints | None) -> None:
+    """A path flown faster than the scheduled design's last trim is refused before it flies."""
+    fastest = float(controller.spec.speeds[-1])
+    if waypoints is not None and waypoints.speed > fastest:
+        raise InputError(f"the scheduled design's trims end at {fastest:g} m/s, and the path asks up to {waypoints.speed:g} m/s: "
+                         f"fly at most {fastest:g} m/s, or schedule faster trims (mjheli.control.design.scheduled_design)")
+
+
 def _check_own(controller, waypoints: Waypoints | None) -> None:
     """A controller of one's own in a mission: the sensors and the filter run at SAMPLE_TIME, so it
     does too; and it holds its own position (the waypoints feed the built-in designs' position loop)."""
@@ -221,6 +247,11 @@ def fly_mission(
     builtin = isinstance(controller, HoverController)
     if not builtin:
         _check_own(checked_controller(controller, plant.timestep), waypoints)
+    scheduled = builtin and controller.scheduled
+    if scheduled:
+        _check_schedule(controller, waypoints)
+        climbs = (float(controller.spec.climbs[0]), float(controller.spec.climbs[-1]))
+        held_climb = False  # warned once that an asked climb beyond the grid flies its end's trim
     plant.reset(initial_state)
     controller.reset()
     inconsistent = turbulence_warning(conditions)
@@ -293,9 +324,19 @@ def fly_mission(
         elif guidance is not None:
             reference = guidance.reference(row * SAMPLE_TIME)
             asked = guidance.velocity(reference, position)
+        if scheduled:
+            speed, climb = operating_flight(asked, psi if reference is None else reference.heading)
+            if not climbs[0] <= climb <= climbs[1] and not held_climb:
+                held_climb = True
+                warnings.warn(f"the path asks a climb of {climb:.3g} m/s at t = {row * SAMPLE_TIME:.2f} s, beyond the scheduled "
+                              f"design's trims ({climbs[0]:g} to {climbs[1]:g} m/s): it flies the nearest", ConditionsWarning,
+                              stacklevel=2)
+            controller.operate_at(speed, min(max(climb, climbs[0]), climbs[1]))
         if reference is not None:
             target = reference.position
             fed[:3] -= _to_body(*attitude, asked)
+            if scheduled:  # its operating velocity is the asked one: the error is its deviation
+                fed[:3] += _operating_velocity(controller)
             fed[6] = _wrapped(fed[6] - reference.heading)
             feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
                                 _to_body(*attitude, reference.jerk), reference.heading_acceleration]
