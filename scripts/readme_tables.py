@@ -22,7 +22,9 @@ writes their table between `<!-- landing start -->` and `<!-- landing end -->`; 
 scripts/trim_sweep.py's modes across airspeed (about 10 s) between `<!-- trim start -->` and
 `<!-- trim end -->`, and its trim curves and root locus to docs/figures/; with --faults it flies
 scripts/faults.py's sensor faults (about an hour on 2 cores) and writes its table between
-`<!-- faults start -->` and `<!-- faults end -->`.
+`<!-- faults start -->` and `<!-- faults end -->`; with --envelope it flies
+scripts/envelope_flights.py's judged flights of the scheduled and the derived design (about 15 min
+here) and writes their table between `<!-- envelope start -->` and `<!-- envelope end -->`.
 The rest of the file is left as it is, so the figures the README shows are the ones the code
 gives, not ones typed in.
 """
@@ -60,6 +62,7 @@ PPO_START, PPO_END = "<!-- ppo start -->", "<!-- ppo end -->"
 LANDING_START, LANDING_END = "<!-- landing start -->", "<!-- landing end -->"
 TRIM_START, TRIM_END = "<!-- trim start -->", "<!-- trim end -->"
 FAULTS_START, FAULTS_END = "<!-- faults start -->", "<!-- faults end -->"
+ENVELOPE_START, ENVELOPE_END = "<!-- envelope start -->", "<!-- envelope end -->"
 FIGURES = README.parent / "docs" / "figures"
 
 
@@ -202,7 +205,7 @@ def ppo_block() -> str:
 
 def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 30.0, bench: bool = False,
         campaign: int = 0, flight_id: bool = False, position: bool = False, paper: bool = False, landing: bool = False,
-        trim: bool = False, faults: bool = False) -> str:
+        trim: bool = False, faults: bool = False, envelope: bool = False) -> str:
     """Fly `cases` with every design on the MuJoCo plant, write their table into `readme` and return
     it; with `bench`, the benchmark's table too; with `campaign` flights, the campaign's; with
     `flight_id`, the comparison with the identified R-50."""
@@ -218,6 +221,8 @@ def run(readme: str | Path = README, cases=tuple(SCENARIOS), duration: float = 3
     if faults:
         module = _script("faults")
         _rewrite(readme, module.table(module.run()), FAULTS_START, FAULTS_END)
+    if envelope:
+        _rewrite(readme, _script("envelope_flights").table(), ENVELOPE_START, ENVELOPE_END)
     if paper:
         block = paper_block()
         _rewrite(readme, block, PAPER_START, PAPER_END)
@@ -263,9 +268,11 @@ def main(argv=None) -> None:
     parser.add_argument("--trim", action="store_true",
                         help="also write scripts/trim_sweep.py's modes across airspeed, its trim curves and root locus")
     parser.add_argument("--faults", action="store_true", help="also fly scripts/faults.py's sensor faults and write their table")
+    parser.add_argument("--envelope", action="store_true",
+                        help="also fly scripts/envelope_flights.py's judged flights of the scheduled design and write their table")
     args = parser.parse_args(argv)
     print(run(args.readme, args.cases, args.duration, args.bench, args.campaign, args.flight_id, args.position, args.paper,
-              args.landing, args.trim, args.faults))
+              args.landing, args.trim, args.faults, args.envelope))
 
 
 if __name__ == "__main__":
