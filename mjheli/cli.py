@@ -29,7 +29,7 @@ from mjheli.conditions.flight_conditions import (
     Turbulence,
     Wind,
 )
-from mjheli.conditions.sensor_faults import load_faults, parse_fault
+from mjheli.conditions.sensor_faults import load_faults, parse_fault, parse_fault_range
 from mjheli.conditions.sensors import PRESETS, SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import MAX_HEIGHT as MAX_TURBULENCE_HEIGHT
 from mjheli.conditions.turbulence import SEVERITY_W20
@@ -282,6 +282,13 @@ def _fault(text: str):
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
+def _fault_range(text: str):
+    try:
+        return parse_fault_range(text)
+    except MjheliError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _fault_file(text: str):
     try:
         return load_faults(text)
@@ -490,6 +497,10 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--sensors", default=None, metavar="NAME|FILE",
                           help="every flight measured through these sensors (a preset or a file), each with its own seed")
     campaign.add_argument("--servos", action="store_true", help="every flight through the typical servos")
+    campaign.add_argument("--fault", type=_fault_range, default=None, metavar="CHANNELS=KIND[:LOW..HIGH]@LOW..HIGH[+LENGTH]",
+                          help="one sensor fault per flight (needs --sensors): a channel of the comma-separated list, the size and "
+                          "the onset [s] uniform in their ranges, lasting LENGTH s (default: to the end), e.g. "
+                          "compass=bias:0.05..0.5@10..20 or gps=dropout@10..20+15; the rows then say whether and how fast it was found")
     campaign.add_argument("--design", type=_designs, default=None, metavar="LIST",
                           help=f"comma-separated designs flown on the same starts, or 'all' ({', '.join(DESIGNS)}; "
                           "default governed, the design that recovers from the default envelope)")
@@ -946,7 +957,7 @@ def _one_line(shown, category, command: str):
 
 def _campaign(args: argparse.Namespace) -> int:
     from mjheli.campaigns.campaign import Campaign, CampaignWarning, partial_directory, run_campaign
-    from mjheli.campaigns.report import format_summary, format_worst, record_worst, summarise, worst_flights
+    from mjheli.campaigns.report import format_detection, format_summary, format_worst, record_worst, summarise, worst_flights
     from mjheli.flights.closed_loop import fly_batch_kernel
 
     try:
@@ -955,7 +966,7 @@ def _campaign(args: argparse.Namespace) -> int:
         campaign = Campaign(flights=args.flights, seed=args.seed, sampler=args.sampler, envelope=_campaign_envelope(args),
                             duration=args.duration, cross_check=args.cross_check, chunk_size=args.chunk_size,
                             params=args.params, turbulence=args.turbulence, sensors=args.sensors, servos=args.servos,
-                            height=args.height, **chosen)
+                            height=args.height, fault=args.fault, **chosen)
     except MjheliError as error:
         args.parser.error(str(error))
     try:  # where the results go is an argument like the others: a bad one exits 2
@@ -994,6 +1005,8 @@ def _campaign(args: argparse.Namespace) -> int:
     lines = [f"mjheli campaign: {campaign.flights} flights x {len(campaign.designs)} design(s), {campaign.duration:g} s each, "
              f"{campaign.sampler} seed {campaign.seed}; {time.perf_counter() - started:.1f} s; results in {args.out}",
              "", format_summary(summarise(table))]
+    if campaign.fault is not None:
+        lines += ["", f"sensor faults ({campaign.fault.label}):", format_detection(table)]
     for design in campaign.designs:
         worst = worst_flights(table, args.worst, design)
         if args.worst:

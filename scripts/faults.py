@@ -1,6 +1,8 @@
 """Sensor faults flown, detected and accommodated: the README's table (issue 26).
 
     python scripts/faults.py [--seeds 1-2] [--false-alarm-seeds 1-20] [--jobs 2] [--json PATH] [--readme README.md]
+    python scripts/faults.py --false-alarms-only --false-alarm-seeds 1-900 --json /tmp/false-alarms.json
+    python scripts/faults.py --results /tmp/false-alarms.json --readme README.md
 
 Every flight is a hold on models/r50-flight.toml with the derived design, the rtk sensors and the
 typical servos, in a 5 m/s wind from the south with Dryden turbulence from the wind, for `DURATION` s;
@@ -15,9 +17,12 @@ faults) and a few others, without it too.
 The false-alarm rate is measured by replaying the sensors, the filter and the monitor without the
 plant (`mjheli.flights.fault_replay`) over the fault-free flight of seed 1, once per seed of
 `--false-alarm-seeds`: the innovations are those of that flight's sensors with other noise, the
-statistics the thresholds are derived from; a replay costs about half a flight. The fault-free
-flights' minutes before their onsets count too. The results go to a JSON file and, with --readme,
-between `<!-- faults start -->` and `<!-- faults end -->`.
+statistics the thresholds are derived from; a replay costs a fiftieth of a flight (26 simulated
+seconds per CPU second). The fault-free flights' minutes before their onsets count too. The results go
+to a JSON file and, with --readme, between `<!-- faults start -->` and `<!-- faults end -->`.
+`--false-alarms-only` flies the fault-free flight and the replays alone (10 flight-hours: 900 seeds);
+`--results JSON` writes the table of an earlier run without flying, and the results of a
+`--false-alarms-only` run replace only the block's first paragraph, the false-alarm rate.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from scipy.stats import chi2
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensor_faults import SensorFault
 from mjheli.conditions.sensors import sensor_spec
-from mjheli.control.fault_detection import FALSE_ALARM_RATE
+from mjheli.control.fault_detection import FALSE_ALARM_RATE, faulty_sensor, first_detection
 from mjheli.control.guidance import Waypoints, path_error
 from mjheli.control.trim import trim
 from mjheli.errors import MjheliError
@@ -116,10 +121,6 @@ class Flight:
     events: tuple[str, ...]
 
 
-def _sensor_of(channel: str) -> str:
-    return "gps" if channel.startswith("gps") else channel
-
-
 def _conditions(seed: int) -> Conditions:
     return Conditions(wind=Wind(WIND, 0.0, 0.0), turbulence=Turbulence(seed=seed), servos=Servos())
 
@@ -141,10 +142,10 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
                       math.nan, False, "", 0, ()), None
     events = [e for e in flight.mission.events if e.sensor != "position"]
     after = [e for e in events if e.time >= onset - 1e-9]
-    first = after[0] if after else None
+    first = first_detection(events, onset)
     error = path_error(flight.state[:, :3], np.zeros((1, 3)))[flight.time >= onset - 1e-9]
     result = Flight(label, channel, seed, accommodate, onset, "", float(np.percentile(error, 95)) if len(error) else math.nan,
-                    math.nan if first is None else first.time - onset, first is not None and first.sensor == _sensor_of(channel),
+                    math.nan if first is None else first.time - onset, first is not None and first.sensor == faulty_sensor(channel),
                     "" if first is None else first.sensor, len(events) - len(after),
                     tuple(f"{e.time:.2f} s {e.text}" for e in flight.mission.events))
     return result, flight if case is None else None
@@ -164,7 +165,8 @@ def _replay(task) -> tuple[int, int, float]:
 
 
 def run(seeds=range(1, 3), false_alarm_seeds=range(1, 21), jobs: int = 2) -> dict:
-    """Every case and seed (with and, where judged, without accommodation), and the false-alarm replays."""
+    """Every case and seed (with and, where judged, without accommodation), and the false-alarm replays;
+    no seeds: the fault-free flight and the replays alone."""
     started = time.time()
     tasks = [(None, 1, True)] + [(case, seed, True) for case in CASES for seed in seeds]
     tasks += [(case, seed, False) for case in CASES if case.judged for seed in seeds]
@@ -195,17 +197,24 @@ def _rate_bound(alarms: int, hours: float) -> float:
     return float(chi2.ppf(0.95, 2 * (alarms + 1)) / 2.0 / hours)
 
 
-def table(results: dict) -> str:
-    """The README block: the false-alarm rate, then per fault the detection and the hold with and without accommodation."""
-    flights = [Flight(**{**f, "events": tuple(f["events"])}) for f in results["flights"]]
-    counts = results["false_alarms"]
+def false_alarm_line(counts: dict) -> str:
+    """The block's first paragraph: the false alarms counted in the replays and the flights before their faults."""
     hours = (counts["replayed_s"] + counts["flown_s"]) / 3600.0
     alarms = counts["replay_alarms"] + counts["flown_alarms"]
+    return (f"False alarms: {alarms} in {hours:.2f} h of fault-free flight ({counts['replayed_s'] / 3600:.2f} h replayed on "
+            f"{len(counts['replay_seeds'])} sensor seeds without the plant, {counts['flown_s'] / 3600:.2f} h flown before the "
+            f"faults' onsets): {alarms / hours:.2f} per hour, at most {_rate_bound(alarms, hours):.2f} per hour (95 % upper "
+            f"bound); the thresholds are set for {FALSE_ALARM_RATE:g} per hour and test.")
+
+
+def table(results: dict) -> str:
+    """The README block: the false-alarm rate, then per fault the detection and the hold with and without accommodation
+    (the false-alarm rate alone for a run without fault flights)."""
+    flights = [Flight(**{**f, "events": tuple(f["events"])}) for f in results["flights"]]
+    if not flights:
+        return false_alarm_line(results["false_alarms"])
     seeds = sorted({f.seed for f in flights})
-    lines = [f"False alarms: {alarms} in {hours:.2f} h of fault-free flight ({counts['replayed_s'] / 3600:.2f} h replayed on "
-             f"{len(counts['replay_seeds'])} sensor seeds without the plant, {counts['flown_s'] / 3600:.2f} h flown before the "
-             f"faults' onsets): {alarms / hours:.2f} per hour, at most {_rate_bound(alarms, hours):.2f} per hour (95 % upper "
-             f"bound); the thresholds are set for {FALSE_ALARM_RATE:g} per hour and test.", "",
+    lines = [false_alarm_line(results["false_alarms"]), "",
              f"Each fault from t = {ONSET:g} s (+ 0.5 s per seed), {FAULT_LENGTH:g} s long unless marked, seeds {seeds[0]}-{seeds[-1]}, "
              f"{DURATION:g} s holds on r50-flight.toml, rtk, W = {WIND:g} m/s with turbulence, servos. Delay: median and largest "
              "of the detected; hold: 95th percentile of the true horizontal distance from the onset on, the worst seed.", "",
@@ -249,22 +258,32 @@ def main(argv=None) -> None:
     parser.add_argument("--jobs", type=int, default=2, choices=range(1, 65), metavar="N", help="processes (default 2)")
     parser.add_argument("--json", type=Path, default=Path("faults.json"), help="where to write the results (default faults.json)")
     parser.add_argument("--readme", type=Path, default=None, help="write the table into this README's faults block")
+    parser.add_argument("--false-alarms-only", action="store_true", help="fly no faults: the fault-free flight and the replays alone")
+    parser.add_argument("--results", type=Path, default=None, help="fly nothing: the table of this earlier run's JSON")
     args = parser.parse_args(argv)
     if args.readme is not None and (START not in args.readme.read_text() or END not in args.readme.read_text()):
         parser.error(f"{args.readme} has no {START} ... {END} block")
-    try:
-        results = run(args.seeds, args.false_alarm_seeds, args.jobs)
-    except KeyboardInterrupt:
-        print("faults.py: interrupted; nothing written", file=sys.stderr)
-        raise SystemExit(130) from None
-    args.json.write_text(json.dumps(results, indent=1))
+    if args.results is not None:
+        try:
+            results = json.loads(args.results.read_text())
+        except (OSError, ValueError) as error:
+            parser.error(f"cannot read the results {args.results}: {error}")
+    else:
+        try:
+            results = run(range(0) if args.false_alarms_only else args.seeds, args.false_alarm_seeds, args.jobs)
+        except KeyboardInterrupt:
+            print("faults.py: interrupted; nothing written", file=sys.stderr)
+            raise SystemExit(130) from None
+        args.json.write_text(json.dumps(results, indent=1))
     block = table(results)
     print(block)
     if args.readme is not None:
         text = args.readme.read_text()
-        head, tail = text[: text.find(START) + len(START)], text[text.find(END):]
+        head, body, tail = text[: text.find(START) + len(START)], text[text.find(START) + len(START): text.find(END)], text[text.find(END):]
+        if not results["flights"]:  # the false-alarm paragraph alone: the fault table below it stays
+            rest = body.strip().partition("\n\n")[2]
+            block = f"{block}\n\n{rest}" if rest else block
         args.readme.write_text(f"{head}\n{block}\n{tail}")
-
 
 if __name__ == "__main__":
     main()

@@ -14,6 +14,7 @@ from scipy.stats import chi2
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensor_faults import parse_fault
 from mjheli.conditions.sensors import sensor_spec
+from mjheli.control import fault_detection
 from mjheli.control.fault_detection import (
     CUSUM_SHIFT,
     FALSE_ALARM_RATE,
@@ -28,6 +29,9 @@ from mjheli.flights.fault_replay import replay
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.params import MODEL_DIR, load_params
 from mjheli.plants.registry import make_plant
+from mjheli.recording.flight_recording import save_recording
+
+from rrd import read_columns, series
 
 RTK = sensor_spec("rtk")
 DT = 0.02
@@ -59,13 +63,12 @@ def test_the_cusum_threshold_gives_its_run_length():
     (one statistic: dof 1 and 2 sides make a run length of 2 f / rate) gives it within 10 %."""
     h = cusum_threshold(1, 1000.0, 1.0)  # 2 one-sided statistics, each of ARL0 = 2 * 1000 / 1
     rng = np.random.default_rng(5)
-    runs = []
-    for _ in range(400):
-        g, n = 0.0, 0
-        while g <= h:
-            g = max(0.0, g + rng.standard_normal() - 0.5 * CUSUM_SHIFT)
-            n += 1
-        runs.append(n)
+    g, runs = np.zeros(400), np.zeros(400, dtype=int)  # 400 statistics side by side, each run to its first alarm
+    n = 0
+    while not runs.all():
+        n += 1
+        g = np.maximum(0.0, g + rng.standard_normal(400) - 0.5 * CUSUM_SHIFT)
+        runs[(g > h) & (runs == 0)] = n
     # the run lengths are about exponential: the mean of 400 within 4 of its standard errors (5 %) of 2000, and Siegmund's
     # approximation good to a few per cent at this h
     assert np.mean(runs) == pytest.approx(2000.0, rel=4 / math.sqrt(400) + 0.03)
@@ -149,3 +152,34 @@ def test_a_stuck_gps_drifts_less_with_accommodation():
     accommodated = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=True), 10.0), 95)
     plain = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=False), 10.0), 95)
     assert accommodated < 2.0 < plain
+
+
+def test_a_scalar_innovation_is_whitened_as_cholesky_and_solve_do_it():
+    """The compass's S is 1 x 1: nu / sqrt(S), bit for bit what np.linalg.cholesky and np.linalg.solve give."""
+    rng = np.random.default_rng(8)
+    for _ in range(2000):
+        S = np.array([[abs(rng.standard_normal()) * 10.0 ** rng.integers(-12, 5)]])
+        innovation = rng.standard_normal(1) * 10.0 ** rng.integers(-6, 3)
+        assert np.array_equal(fault_detection._whitened(innovation, S), np.linalg.solve(np.linalg.cholesky(S), innovation))
+
+
+def test_the_recording_carries_the_events_and_the_faults_interval(tmp_path):
+    """A 1.2 s hover with the compass 0.3 rad off from 0.4 to 0.8 s and the gps stuck from 0.6 s, saved and read back:
+    `events` holds the monitor's alarms at their times with their delays, `signals/faults/<channel>` is 1 exactly
+    while that channel's fault acts."""
+    params = load_params(MODEL_DIR / "r50-flight.toml")
+    faults = (parse_fault("compass=bias:0.3@0.4:0.8"), parse_fault("gps=stuck@0.6"))
+    flight = fly_mission(make_plant("mujoco", params), controller_for("derived", params, RTK), trim(params).state, 1.2,
+                         sensors=RTK, sensor_seed=1, waypoints=Waypoints.hold((0.0, 0.0, 0.0)), faults=faults)
+    path = save_recording(flight, None, tmp_path / "faults.rrd", params=params)
+    columns = read_columns(path)
+    times, texts = columns[("/events", "TextLog:text")]
+    logged = [(time / 1e9, text[0]) for time, text in zip(times, texts)]
+    assert [(e.time, e.text) for e in flight.mission.events] == [(t, text.rpartition(" (")[0]) for t, text in logged]
+    assert logged[0][0] == pytest.approx(0.4, abs=1e-9) and logged[0][1].startswith("compass faulty (nis")
+    assert logged[0][1].endswith("(0.00 s after the onset)")
+    assert any(text.startswith("gps faulty (frozen") for _, text in logged)
+    for channel, fault in (("compass", faults[0]), ("gps", faults[1])):
+        sampled, acting = series(columns, f"signals/faults/{channel}")
+        assert np.array_equal(acting[:, 0], [float(fault.active(t)) for t in sampled / 1e9]), channel
+        assert acting.sum() > 0 and acting[0, 0] == 0.0

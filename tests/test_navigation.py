@@ -27,6 +27,7 @@ from scipy import stats
 from mjheli import trim
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensors import Reading, Sensors, SensorSpec, sensor_spec
+from mjheli.control import navigation
 from mjheli.control.controller import SAMPLE_TIME
 from mjheli.control.guidance import Waypoints
 from mjheli.control.navigation import N_ERRORS, NavigationFilter, rotation
@@ -177,3 +178,16 @@ def test_the_imu_means_of_a_steady_turn_are_its_rate_and_specific_force():
     np.testing.assert_allclose(rates, [0.0, 0.0, 0.4], rtol=0, atol=1e-12)
     turn = np.array(body_to_earth(0.0, 0.0, 0.2)).reshape(3, 3)
     np.testing.assert_allclose(force, turn.T @ (acceleration - [0.0, 0.0, G]), rtol=0, atol=1e-12)
+
+
+def test_a_scalar_gain_is_lapacks_solve_bit_for_bit():
+    """The compass's S is 1 x 1: the filter multiplies by its reciprocal, as np.linalg.solve does (LAPACK's getrs), so
+    the filter's floats are those of the solve it replaced, over magnitudes from 1e-12 to 1e4."""
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        S = np.array([[abs(rng.standard_normal()) * 10.0 ** rng.integers(-12, 5)]])
+        HP = rng.standard_normal((1, N_ERRORS)) * 10.0 ** rng.integers(-12, 5)
+        assert np.array_equal(navigation._gain(S, HP), np.linalg.solve(S, HP).T)
+    S = np.cov(rng.standard_normal((6, 20))) + np.eye(6)
+    HP = rng.standard_normal((6, N_ERRORS))
+    assert np.array_equal(navigation._gain(S, HP), np.linalg.solve(S, HP).T)

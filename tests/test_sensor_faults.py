@@ -4,12 +4,11 @@ only its channel, only in its interval, while a flight without faults reads exac
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from mjheli import cli
 from mjheli.conditions.sensor_faults import CHANNELS, SPIKE_PERIOD, FaultInjector, SensorFault, load_faults, parse_fault
 from mjheli.conditions.sensors import Sensors, sensor_spec
 from mjheli.errors import InputError, ParameterError
@@ -54,15 +53,19 @@ def test_bad_specs_are_named(text, words):
         parse_fault(text)
 
 
-def test_the_cli_refuses_a_bad_fault_in_one_line():
-    result = subprocess.run([sys.executable, "-m", "mjheli", "fly", "--headless", "--sensors", "rtk", "--fault", "compass=melt@3"],
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
-    assert "unknown fault kind 'melt'" in lines[-1] and "Traceback" not in result.stderr
-    ideal = subprocess.run([sys.executable, "-m", "mjheli", "fly", "--headless", "--fault", "compass=bias:1@3"],
-                           capture_output=True, text=True, timeout=120)
-    assert ideal.returncode == 2 and "give --sensors" in ideal.stderr.strip().splitlines()[-1]
+def _refused(arguments: list[str], capsys) -> str:
+    """`mjheli ARGUMENTS` in this process: exit status 2 and one line, no traceback; that line."""
+    with pytest.raises(SystemExit) as exit:
+        cli.main(arguments)
+    assert exit.value.code == 2
+    stderr = capsys.readouterr().err
+    assert "Traceback" not in stderr
+    return stderr.strip().splitlines()[-1]
+
+
+def test_the_cli_refuses_a_bad_fault_in_one_line(capsys):
+    assert "unknown fault kind 'melt'" in _refused(["fly", "--headless", "--sensors", "rtk", "--fault", "compass=melt@3"], capsys)
+    assert "give --sensors" in _refused(["fly", "--headless", "--fault", "compass=bias:1@3"], capsys)
 
 
 def test_fault_file(tmp_path):

@@ -44,11 +44,13 @@ import pyarrow.parquet as pq
 
 from mjheli.campaigns.envelope import SAMPLERS, Envelope, flight_params
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
+from mjheli.conditions.sensor_faults import FaultRange
 from mjheli.conditions.sensors import SensorSpec, sensor_spec
 from mjheli.conditions.turbulence import KNOT, nearest_severity, w20_of
 from mjheli.control.controller import SAMPLE_TIME
 from mjheli.control.controllers import CONTROLLERS, make_controller
 from mjheli.control.design import DESIGNS, ControllerDesign, make_design
+from mjheli.control.fault_detection import alarms, faulty_sensor, first_detection
 from mjheli.control.trim import trim
 from mjheli.errors import (
     ConditionsWarning,
@@ -110,6 +112,7 @@ class Campaign:
     sensors: str | None = None  # a sensor preset or file (mjheli.conditions.sensors): every flight measured through them, its own seed
     servos: bool = False  # every flight through the typical servos of mjheli.conditions.flight_conditions.Servos
     height: float | None = None  # m above the ground at the start (z = 0), as `mjheli fly --height`
+    fault: FaultRange | None = None  # one sensor fault drawn per flight from this range (`flight_faults`), flown with sensors
 
     def __post_init__(self) -> None:
         for name in ("flights", "seed", "chunk_size"):
@@ -148,6 +151,19 @@ class Campaign:
                 sensor_spec(self.sensors)  # refuses an unknown preset or a bad file before anything flies
             except ParameterError as error:
                 raise InputError(f"sensors: {error}") from None
+        self._check_fault()
+
+    def _check_fault(self) -> None:
+        """A fault range needs real sensors (the faults act on their readings) and onsets within the flights."""
+        if self.fault is None:
+            return
+        if not isinstance(self.fault, FaultRange):
+            raise InputError(f"fault must be a FaultRange (see mjheli.conditions.sensor_faults.parse_fault_range), got {self.fault!r}")
+        if self.sensors is None or sensor_spec(self.sensors).ideal:
+            raise InputError("a fault dimension acts on the sensors' readings, and ideal sensors have none: give sensors (e.g. rtk)")
+        if self.fault.onset[1] >= self.duration:
+            raise InputError(f"fault onsets up to {self.fault.onset[1]:g} s reach the flights' end ({self.duration:g} s): keep them "
+                             "below the duration")
 
     @property
     def ground_height(self) -> float | None:
@@ -197,6 +213,15 @@ class Campaign:
             for i in range(self.flights)
         )
         return conditions, seeds
+
+    def flight_faults(self) -> tuple | None:
+        """Each flight's sensor fault drawn from `fault` with the campaign's seed (a stream of its own: the sample and the
+        other seeds stay as without), None without a fault range."""
+        if self.fault is None:
+            return None
+        rng = np.random.default_rng([self.seed, 3])
+        return tuple(self.fault.draw(rng) for _ in range(self.flights))
+
     def description(self) -> dict:
         """Everything the results depend on, as JSON-able data: the resume key and the file's metadata."""
         return {
@@ -204,7 +229,7 @@ class Campaign:
             "designs": list(self.designs), "duration": self.duration, "cross_check": self.cross_check,
             "chunk_size": self.chunk_size, "params": self.params.fields(), "software": software(),
             "turbulence": self.turbulence, "sensors": self.sensors, "servos": self.servos, "height": self.height,
-        }
+        } | ({} if self.fault is None else {"fault": self.fault.to_dict()})  # without one, the key of a campaign before faults
 
     @property
     def chunks(self) -> int:
@@ -250,6 +275,7 @@ class ChunkTask:
     conditions: tuple[Conditions, ...] | None = None  # per flight, for campaigns in real conditions
     sensors: SensorSpec | None = None
     seeds: np.ndarray | None = None  # (n, 2) turbulence and sensor seeds
+    faults: tuple | None = None  # per flight, its SensorFault (`Campaign.flight_faults`)
 
 
 def sample_columns(envelope: Envelope) -> tuple[str, ...]:
@@ -268,13 +294,15 @@ def _tasks(campaign: Campaign, skip: set[int]) -> Iterator[ChunkTask]:
     columns, versions = sample_columns(campaign.envelope), software()
     conditions, seeds = campaign.flight_conditions(values) if campaign.real_conditions else (None, None)
     sensors = (sensor_spec(campaign.sensors) if campaign.sensors else SensorSpec()) if campaign.real_conditions else None
+    faults = campaign.flight_faults()
     for index in range(campaign.chunks):
         if index in skip:
             continue
         rows = slice(index * campaign.chunk_size, min((index + 1) * campaign.chunk_size, campaign.flights))
         yield ChunkTask(index, np.arange(campaign.flights)[rows], values[rows], starts[rows], params[rows], designs, names,
                         campaign.duration, campaign.ground_height, checked[rows], columns, versions,
-                        None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows])
+                        None if conditions is None else conditions[rows], sensors, None if seeds is None else seeds[rows],
+                        None if faults is None else faults[rows])
 
 
 def _reason(outcome: str, failed_at: float, impact_speed: float, final: np.ndarray) -> str:
@@ -319,8 +347,9 @@ def _one_flight(task: ChunkTask, design, i: int):
                                  conditions=Conditions(height=task.height))
     else:
         controller = design
+    faults = () if task.faults is None else (task.faults[i],)
     return functools.partial(_fly_mission_quietly, controller=controller, initial_state=task.starts[i],
-                             conditions=task.conditions[i], sensors=task.sensors, sensor_seed=int(task.seeds[i, 1]))
+                             conditions=task.conditions[i], sensors=task.sensors, sensor_seed=int(task.seeds[i, 1]), faults=faults)
 
 
 def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
@@ -328,11 +357,12 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
     """The chunk's flights `indices` one by one (`_one_flight`: in their real conditions, or with a
     controller of one's own), summarised as `fly_batch` summarises a compiled batch; one flight's
     error is its outcome, and the others fly on. `record` (positions in `indices`) keeps those
-    flights' trajectories, a failed one flown again up to its last recorded sample."""
+    flights' trajectories, a failed one flown again up to its last recorded sample (every failed one with sensor
+    faults, for the fault monitor's events up to there)."""
     n = len(indices)
     outcome, hover, failed_at, impact_speed = [], np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan)
     largest, saturation, final = np.zeros((n, N_STATES)), np.full((n, len(INPUT_NAMES)), np.nan), np.zeros((n, N_STATES))
-    trajectories = {}
+    trajectories, events = {}, [()] * n
     for j, i in enumerate(indices):
         flown = _one_flight(task, design, i)
         plant = make_plant(plant_name, task.params[i])
@@ -346,9 +376,12 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
             if isinstance(error, GroundError):
                 impact_speed[j] = error.speed
                 row -= 1  # the sample at the ground is not recorded
-            if j in record and row >= 1:
+            if (j in record or task.faults is not None) and row >= 1:
                 with contextlib.suppress(MjheliError):  # it failed before its next sample: nothing more to record
-                    trajectories[j] = flown(make_plant(plant_name, task.params[i]), duration=row * SAMPLE_TIME)
+                    again = flown(make_plant(plant_name, task.params[i]), duration=row * SAMPLE_TIME)
+                    events[j] = again.mission.events if task.faults is not None else ()
+                    if j in record:
+                        trajectories[j] = again
             continue
         time = time_to_hover(flight)
         outcome.append("never" if time is None else "hover")
@@ -357,7 +390,10 @@ def _fly_missions(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
         saturation[j] = list(saturation_share(flight).values())
         if j in record:
             trajectories[j] = flight
-    return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories)
+        if task.faults is not None:
+            events[j] = flight.mission.events
+    return BatchResult(tuple(outcome), hover, failed_at, impact_speed, largest, saturation, final, trajectories,
+                       fault_events=None if task.faults is None else tuple(events))
 
 
 def _flown(task: ChunkTask, design, indices: np.ndarray, plant_name: str,
@@ -380,6 +416,11 @@ def _replaced(result: BatchResult, flights: np.ndarray, other: BatchResult) -> B
     for name in ("time_to_hover", "failed_at", "impact_speed", "largest", "saturation", "final"):
         arrays[name] = getattr(result, name).copy()
         arrays[name][flights] = getattr(other, name)
+    if result.fault_events is not None:
+        events = list(result.fault_events)
+        for j, i in enumerate(flights):
+            events[i] = other.fault_events[j]
+        arrays["fault_events"] = tuple(events)
     return dataclasses.replace(result, outcome=tuple(outcome), **arrays)
 
 
@@ -428,10 +469,33 @@ def fly_chunk(task: ChunkTask) -> pa.Table:
                     "mujoco_time_to_hover": pa.array(mujoco_time, from_pandas=True)}
         if task.seeds is not None:
             columns |= {"turbulence_seed": pa.array(task.seeds[:, 0], pa.int64()), "sensor_seed": pa.array(task.seeds[:, 1], pa.int64())}
+        if task.faults is not None:
+            columns |= _fault_columns(task.faults, result.fault_events)
         parts.append(pa.table(columns))
     table = pa.concat_tables(parts)
     order = np.lexsort((np.repeat(np.arange(len(parts)), len(task.flights)), table["flight"].to_numpy()))
     return table.take(pa.array(order))
+
+
+def _fault_columns(faults, events) -> dict:
+    """The rows' fault columns: the fault drawn (channel, kind, size, onset, end), whether and after how long
+    the monitor found it (the first alarm from its onset on, `first_detection`), whether it named the faulty sensor, and the
+    alarms before the onset."""
+    found = [first_detection(mine, fault.start) for fault, mine in zip(faults, events)]
+    return {
+        "fault_channel": pa.array([fault.channel for fault in faults]),
+        "fault_kind": pa.array([fault.kind for fault in faults]),
+        "fault_size": pa.array([fault.size for fault in faults], pa.float64()),
+        "fault_onset": pa.array([fault.start for fault in faults], pa.float64()),
+        "fault_end": pa.array([fault.end for fault in faults], pa.float64()),  # inf: to the end of the flight
+        "fault_detected": pa.array([event is not None for event in found]),
+        "fault_delay": pa.array([math.nan if event is None else event.time - fault.start for fault, event in zip(faults, found)],
+                                from_pandas=True),
+        "fault_isolated": pa.array([event is not None and event.sensor == faulty_sensor(fault.channel)
+                                    for fault, event in zip(faults, found)]),
+        "fault_false_alarms": pa.array([sum(event.time < fault.start - 1e-9 for event in alarms(mine))
+                                        for fault, mine in zip(faults, events)], pa.int64()),
+    }
 
 
 def fly_again(campaign: Campaign, wanted: Sequence[tuple[int, str, str]]) -> list[tuple[Params, BatchResult]]:

@@ -107,6 +107,25 @@ def format_summary(summaries: list[DesignSummary]) -> str:
     return text_table(summary_rows(summaries))
 
 
+def format_detection(table: pa.Table) -> str:
+    """A campaign with sensor faults (its fault_ columns): per design and faulted channel, the share of the faults
+    detected and isolated, the median and 95th-percentile detection delay, the alarms before the onsets, and the
+    flights that ended in a failure (neither hover nor the end of the flight)."""
+    rows = [["design", "channel", "flights", "detected", "isolated", "delay median", "delay p95", "alarms before onset", "failed"]]
+    designs, channels = np.array(table["design"].to_pylist()), np.array(table["fault_channel"].to_pylist())
+    detected, isolated = table["fault_detected"].to_numpy(zero_copy_only=False), table["fault_isolated"].to_numpy(zero_copy_only=False)
+    delays = table["fault_delay"].to_numpy(zero_copy_only=False).astype(float)  # null (none found) -> nan
+    early, outcomes = table["fault_false_alarms"].to_numpy(), np.array(table["outcome"].to_pylist())
+    for design in dict.fromkeys(designs.tolist()):
+        for channel in sorted(set(channels[designs == design].tolist())):
+            mine = (designs == design) & (channels == channel)
+            n, found = int(mine.sum()), delays[mine & detected]
+            timing = [f"{np.median(found):.2f} s", f"{np.percentile(found, 95):.2f} s"] if len(found) else ["-", "-"]
+            rows.append([design, channel, str(n), f"{int(detected[mine].sum())}/{n}", f"{int(isolated[mine].sum())}/{n}", *timing,
+                         str(int(early[mine].sum())), str(int((mine & ~np.isin(outcomes, ("hover", "never"))).sum()))])
+    return text_table(rows)
+
+
 def start_text(row: dict, digits: int = 3) -> str:
     """A row's start as offsets from trim of the sampled states, e.g. "u = 3.1, psi = -2.9"."""
     return ", ".join(f"{key.removeprefix('start_')} = {row[key]:.{digits}g}" for key in row if key.startswith("start_"))

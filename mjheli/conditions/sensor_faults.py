@@ -31,7 +31,8 @@ Kinds, in the interval:
 
 A GPS fault acts on the fixes delivered in its interval (a fix is faulted once, when delivered, and held as it is).
 From the command line a fault is ``CHANNEL=KIND[:SIZE]@START[:END]`` (`parse_fault`), in a file the
-``[[fault]]`` tables of `load_faults`.
+``[[fault]]`` tables of `load_faults`. A campaign draws one fault per flight from a `FaultRange`,
+``CHANNEL[,CHANNEL...]=KIND[:SIZE_LOW..SIZE_HIGH]@ONSET_LOW..ONSET_HIGH[+LENGTH]`` (`parse_fault_range`).
 """
 
 from __future__ import annotations
@@ -142,6 +143,80 @@ def parse_fault(text: str) -> SensorFault:
         return SensorFault(channel.strip(), kind.strip(), *numbers)
     except InputError as error:
         raise InputError(f"fault {text!r}: {error}") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultRange:
+    """The faults a campaign draws, one per flight (`draw`): a channel of `channels` chosen with equal chances, the
+    size uniform in `size` (none for stuck and dropout), the onset uniform in `onset` [s], lasting `length` s (inf: to
+    the end of the flight). Each corner of the range must be a valid `SensorFault`."""
+
+    channels: tuple[str, ...]
+    kind: str
+    size: tuple[float, float] = (0.0, 0.0)
+    onset: tuple[float, float] = (1.0, 1.0)
+    length: float = math.inf
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "channels", tuple(self.channels))
+        if not self.channels or len(set(self.channels)) != len(self.channels):
+            raise InputError(f"a fault range names each channel once, got {', '.join(self.channels) or 'none'}")
+        for name in ("size", "onset"):
+            low, high = (float(bound) for bound in getattr(self, name))
+            if not low <= high:
+                raise InputError(f"the fault range's {name} {low:g}..{high:g}: the low end must not exceed the high one")
+            object.__setattr__(self, name, (low, high))
+        object.__setattr__(self, "length", float(self.length))
+        if self.kind in SIZED and self.size[0] < 0.0 < self.size[1]:
+            raise InputError(f"the fault range's size {self.size[0]:g}..{self.size[1]:g} spans 0, which is no {self.kind}: "
+                             "give a range of one sign")
+        for channel in self.channels:
+            for size in self.size:
+                for onset in self.onset:  # each corner a fault, or the error it would be
+                    SensorFault(channel, self.kind, size, onset, onset + self.length)
+
+    def draw(self, rng: np.random.Generator) -> SensorFault:
+        """One fault: four draws from `rng` (channel, size, onset, in that order, whatever the kind)."""
+        channel = self.channels[int(rng.integers(len(self.channels)))]
+        size = rng.uniform(*self.size)
+        onset = rng.uniform(*self.onset)
+        return SensorFault(channel, self.kind, size if self.kind in SIZED else 0.0, onset, onset + self.length)
+
+    def to_dict(self) -> dict:
+        return {"channels": list(self.channels), "kind": self.kind, "size": list(self.size), "onset": list(self.onset),
+                "length": None if math.isinf(self.length) else self.length}
+
+    @property
+    def label(self) -> str:
+        """The range as `parse_fault_range` reads it."""
+        size = f":{self.size[0]:g}..{self.size[1]:g}" if self.kind in SIZED else ""
+        length = "" if math.isinf(self.length) else f"+{self.length:g}"
+        return f"{','.join(self.channels)}={self.kind}{size}@{self.onset[0]:g}..{self.onset[1]:g}{length}"
+
+
+def parse_fault_range(text: str) -> FaultRange:
+    """``CHANNEL[,CHANNEL...]=KIND[:SIZE_LOW..SIZE_HIGH]@ONSET_LOW..ONSET_HIGH[+LENGTH]``, e.g.
+    compass=bias:0.05..0.5@10..20 or gps=dropout@10..20+15 (a bound alone, such as @12, fixes it)."""
+    form = "give CHANNEL[,CHANNEL...]=KIND[:SIZE_LOW..SIZE_HIGH]@ONSET_LOW..ONSET_HIGH[+LENGTH], e.g. compass=bias:0.05..0.5@10..20"
+    channels, equals, rest = str(text).partition("=")
+    what, at, times = rest.partition("@")
+    if not (equals and at and channels and what and times):
+        raise InputError(f"fault range {text!r}: {form}")
+    kind, _, size = what.partition(":")
+    onset, plus, length = times.partition("+")
+
+    def bounds(part: str) -> tuple[float, float]:
+        low, dots, high = part.partition("..")
+        return float(low), float(high if dots else low)
+
+    try:
+        numbers = (bounds(size) if size else (0.0, 0.0), bounds(onset), float(length) if plus else math.inf)
+    except ValueError:
+        raise InputError(f"fault range {text!r}: the sizes, onsets and length must be numbers; {form}") from None
+    try:
+        return FaultRange(tuple(channel.strip() for channel in channels.split(",")), kind.strip(), *numbers)
+    except InputError as error:
+        raise InputError(f"fault range {text!r}: {error}") from None
 
 
 def load_faults(path: str | Path) -> tuple[SensorFault, ...]:

@@ -118,6 +118,14 @@ class _Cusum:
         self.high[:], self.low[:] = 0.0, 0.0
 
 
+def _whitened(innovation: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """z = L^-1 nu with S = L L' (Cholesky): N(0, I) for a consistent filter. A scalar S divides by its square
+    root, bit for bit what np.linalg.cholesky and np.linalg.solve give it (tests/test_fault_detection.py)."""
+    if covariance.shape == (1, 1):
+        return innovation / math.sqrt(covariance[0, 0])
+    return np.linalg.solve(np.linalg.cholesky(covariance), innovation)
+
+
 class FaultMonitor:
     """The tests of one flight (see the module docstring): the navigation filter's `gate`, and `check`
     each reading before the filter takes it. `events` is what it found, in order; `excluded` the
@@ -148,8 +156,7 @@ class FaultMonitor:
     # --- the filter's gate ---
     def gate(self, sensor: str, time: float, innovation: np.ndarray, covariance: np.ndarray) -> bool:
         """Test one innovation of `sensor` ("compass" or "gps"); whether the filter may fuse it."""
-        factor = np.linalg.cholesky(covariance)
-        z = np.linalg.solve(factor, innovation)  # whitened: N(0, I) for a consistent filter
+        z = _whitened(innovation, covariance)
         nis = float(z @ z)
         self.nis[sensor].append((time, nis))
         if nis > self.nis_thresholds[sensor]:
@@ -230,3 +237,20 @@ class FaultMonitor:
         if time - last >= REARM_TIME - 1e-9:
             self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text})"))
         self._last_alarm[(sensor, test)] = time
+
+
+def faulty_sensor(channel: str) -> str:
+    """The sensor the monitor names for a fault on `channel` (`mjheli.conditions.sensor_faults.CHANNELS`): "gps" for any
+    of the receiver's channels, the channel itself for the compass and the IMU's axes."""
+    return "gps" if channel.startswith("gps") else channel
+
+
+def alarms(events) -> list[FaultEvent]:
+    """A flight's alarms: its `events` less the position loop's changes and the sensors' returns."""
+    return [event for event in events if event.sensor != "position" and event.test != "restored"]
+
+
+def first_detection(events, onset: float) -> FaultEvent | None:
+    """The first alarm at or after `onset` [s] among a flight's `events`, None for none: what detected a fault
+    begun then, and which sensor it named."""
+    return next((event for event in alarms(events) if event.time >= onset - 1e-9), None)

@@ -70,6 +70,8 @@ CONSIDERED = [BIAS_X, BIAS_Y]
 # of this size per axis.
 INITIAL_ACCELERATION = 2.0  # m/s^2
 MEASUREMENT_FLOOR = 1e-6  # a white measurement noise of zero in the sensor file counts as this (m, m/s, rad)
+_IDENTITY = np.eye(N_ERRORS)
+_IDENTITY.flags.writeable = False
 
 
 def skew(vector: np.ndarray) -> np.ndarray:
@@ -96,12 +98,20 @@ def quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
 
 
+def _norm(vector: np.ndarray) -> float:
+    """|v|, as np.linalg.norm computes it (sqrt of v . v), without its overhead."""
+    return math.sqrt(vector.dot(vector))
+
+
 def rotation_quaternion(angle: np.ndarray) -> np.ndarray:
     """q{theta} = Exp(theta), the rotation by the vector theta (Sola eq. 101)."""
-    norm = float(np.linalg.norm(angle))
+    norm = _norm(angle)
+    quaternion = np.empty(4)
     if norm < 1e-12:
-        return np.array([1.0, *(0.5 * angle)]) / math.sqrt(1.0 + 0.25 * norm * norm)
-    return np.array([math.cos(0.5 * norm), *(math.sin(0.5 * norm) / norm * angle)])
+        quaternion[0], quaternion[1:] = 1.0, 0.5 * angle
+        return quaternion / math.sqrt(1.0 + 0.25 * norm * norm)
+    quaternion[0], quaternion[1:] = math.cos(0.5 * norm), math.sin(0.5 * norm) / norm * angle
+    return quaternion
 
 
 def rotation_matrix(angle: np.ndarray) -> np.ndarray:
@@ -119,6 +129,14 @@ def _markov_step(sigma: float, tau: float, dt: float) -> tuple[float, float]:
 def innovation_covariance(covariance: np.ndarray, H: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """S = H P H' + R (Sola eq. 274's denominator)."""
     return H @ covariance @ H.T + noise
+
+
+def _gain(S: np.ndarray, HP: np.ndarray) -> np.ndarray:
+    """K = (S^-1 H P)' (Sola eq. 274). For a scalar S, H P times 1 / S: LAPACK's solve (getrs) multiplies by the
+    pivot's reciprocal too, so these are the solve's floats, at a fraction of its cost (tests/test_navigation.py)."""
+    if S.shape == (1, 1):
+        return (HP * (1.0 / S[0, 0])).T
+    return np.linalg.solve(S, HP).T
 
 
 def _floored(sigma: float) -> float:
@@ -172,6 +190,16 @@ class NavigationFilter:
                                      + [_floored(spec.gps_velocity_noise)] * 3)
         self._samples: collections.deque[_Sample] = collections.deque()  # from the last fix's sample to now
         self._fix_time: float | None = None
+        # the constant parts of the transition (Sola eq. 269), the fix's H, the identity of eqs. 276 and 287
+        self._transition = np.eye(N_ERRORS)
+        self._transition[P, V] = np.eye(3) * self.dt
+        self._transition[THETA, BIAS_GYRO] = -np.eye(3) * self.dt
+        self._transition[DRIFT_GPS, DRIFT_GPS] = np.eye(3) * self._a_gps
+        self._transition[DRIFT_COMPASS, DRIFT_COMPASS] = self._a_compass
+        self._fix_H = np.zeros((6, N_ERRORS))
+        self._fix_H[0:3, P] = self._fix_H[0:3, DRIFT_GPS] = np.eye(3)
+        self._fix_H[3:6, V] = np.eye(3)
+        self._fix_H.flags.writeable = self._transition.flags.writeable = False  # copied where a sample changes them
 
     # --- the estimates ---
     @property
@@ -261,10 +289,11 @@ class NavigationFilter:
         if fused:
             H, innovation = self._compass_innovation(nominal, heading)
             noise = np.array([[self._compass_variance]])
+            S = innovation_covariance(covariance, H, noise)
             if new and self.gate is not None:
-                fused = bool(self.gate("compass", reading.time, innovation, innovation_covariance(covariance, H, noise)))
+                fused = bool(self.gate("compass", reading.time, innovation, S))
             if fused:
-                nominal, covariance = self._fuse(nominal, covariance, H, innovation, noise)
+                nominal, covariance = self._fuse(nominal, covariance, H, innovation, noise, S)
         return _Sample(index, reading, nominal, covariance, fused)
 
     def _propagate(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading):
@@ -280,17 +309,13 @@ class NavigationFilter:
         following[0:3] = p + v * dt + 0.5 * acceleration * dt * dt
         following[3:6] = v + acceleration * dt
         turned = quaternion_product(q, rotation_quaternion(rate * dt))
-        following[6:10] = turned / np.linalg.norm(turned)
+        following[6:10] = turned / _norm(turned)
         following[16:19] = self._a_gps * nominal[16:19]
         following[19] = self._a_compass * nominal[19]
-        F = np.eye(N_ERRORS)
-        F[P, V] = np.eye(3) * dt
+        F = self._transition.copy()
         F[V, THETA] = -R @ skew(force) * dt
         F[V, BIAS_ACCEL] = -R * dt
         F[THETA, THETA] = rotation_matrix(rate * dt).T
-        F[THETA, BIAS_GYRO] = -np.eye(3) * dt
-        F[DRIFT_GPS, DRIFT_GPS] = np.eye(3) * self._a_gps
-        F[DRIFT_COMPASS, DRIFT_COMPASS] = self._a_compass
         noise = self._process_noise.copy()
         noise[V, V] = R @ self._force_noise @ R.T
         covariance = F @ covariance @ F.T + noise
@@ -325,37 +350,34 @@ class NavigationFilter:
         first = self._samples[0]
         if first.index != fix_index:
             raise InputError(f"a GPS fix of t = {reading.gps_fix_time:g} s describes no sample the filter has kept")
-        H = np.zeros((6, N_ERRORS))
-        H[0:3, P] = H[0:3, DRIFT_GPS] = np.eye(3)
-        H[3:6, V] = np.eye(3)
+        H = self._fix_H
         nominal = first.nominal
         innovation = np.r_[reading.gps_position - nominal[0:3] - nominal[16:19], reading.gps_velocity - nominal[3:6]]
         self._fix_time = float(reading.gps_fix_time)
-        if self.gate is not None and not self.gate("gps", reading.time, innovation,
-                                                   innovation_covariance(first.covariance, H, self._gps_variance)):
+        S = innovation_covariance(first.covariance, H, self._gps_variance)
+        if self.gate is not None and not self.gate("gps", reading.time, innovation, S):
             return
-        first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance)
+        first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance, S)
         for i in range(1, len(self._samples)):
             self._samples[i] = self._flown(self._samples[i - 1], self._samples[i].index, self._samples[i].reading,
                                            self._samples[i].compass_fused)
 
     @staticmethod
-    def _fuse(nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray):
+    def _fuse(nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray, S: np.ndarray):
         """Sola eqs. 274-276 (Joseph form, which holds for any gain), 282 (injection) and 284-287 (reset),
-        the horizontal accelerometer biases as consider states (`CONSIDERED`)."""
-        S = innovation_covariance(covariance, H, noise)
-        K = np.linalg.solve(S, H @ covariance).T
+        the horizontal accelerometer biases as consider states (`CONSIDERED`); S = H P H' + R."""
+        K = _gain(S, H @ covariance)
         K[CONSIDERED] = 0.0
         error = K @ innovation
-        A = np.eye(N_ERRORS) - K @ H
+        A = _IDENTITY - K @ H
         covariance = A @ covariance @ A.T + K @ noise @ K.T
         injected = nominal.copy()
         injected[0:6] += error[0:6]
         turned = quaternion_product(nominal[6:10], rotation_quaternion(error[THETA]))
-        injected[6:10] = turned / np.linalg.norm(turned)
+        injected[6:10] = turned / _norm(turned)
         injected[10:19] += error[9:18]
         injected[19] += error[DRIFT_COMPASS]
-        G = np.eye(N_ERRORS)
+        G = _IDENTITY.copy()
         G[THETA, THETA] -= skew(0.5 * error[THETA])
         covariance = G @ covariance @ G.T
         return injected, 0.5 * (covariance + covariance.T)

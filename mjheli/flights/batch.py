@@ -63,6 +63,7 @@ class BatchResult:
     final: np.ndarray  # (N, N_STATES) last state
     trajectories: dict[int, Trajectory]  # the flights asked for with `record`, up to where each ended
     mujoco_warnings: tuple[str, ...] = ()  # what MuJoCo said during a MuJoCo batch (about failed flights)
+    fault_events: tuple[tuple, ...] | None = None  # flights flown with sensor faults: each one's FaultEvents, up to where it ended
 
     def __len__(self) -> int:
         return len(self.outcome)
