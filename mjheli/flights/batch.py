@@ -71,6 +71,7 @@ class BatchResult:
     trajectories: dict[int, Trajectory]  # the flights asked for with `record`, up to where each ended
     mujoco_warnings: tuple[str, ...] = ()  # what MuJoCo said during a MuJoCo batch (about failed flights)
     touchdown: np.ndarray | None = None  # (N, 8) flights flown with a take-off and landing: `mjheli.flights.touchdown.Touchdown`'s figures
+    fault_events: tuple[tuple, ...] | None = None  # flights flown with sensor faults: each one's FaultEvents, up to where it ended
 
     def __len__(self) -> int:
         return len(self.outcome)
