@@ -7,10 +7,11 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from mjheli.control.trim import trim
+from mjheli.control.trim import sweep_speeds, trim, trim_sweep
 from mjheli.errors import InputError, ParameterError
 from mjheli.physics import rotor
 from mjheli.physics.params import MODEL_DIR, R50, load_params
@@ -175,3 +176,46 @@ def test_a_flight_file_without_its_profile_drag_is_refused_by_name(tmp_path):
     path.write_text("\n".join(line for line in (MODEL_DIR / "r50-flight.toml").read_text().splitlines() if not line.startswith("C_d0")))
     with pytest.raises(ParameterError, match=f"^{re.escape(str(path))}: rotor_torque = 'power' .*: give C_d0$"):
         load_params(path)
+
+
+def _momentum_power(params, speed: float) -> float:
+    """Level flight by momentum theory with Glauert's inflow for this rotor: the thrust balances the weight
+    and the fuselage's drag D = rho/2 S_fx V^2 (section 15.5) with the disc tilted by atan(D / m g), v_i
+    from v_i = v_h^2 / sqrt((V cos a)^2 + (V sin a + v_i)^2), and P = T v_i + P_0 (1 + 4.6 mu^2) + D V."""
+    weight, drag = params.m * params.g, 0.5 * params.rho * params.S_fx * speed**2
+    thrust, tilt = math.hypot(weight, drag), math.atan2(drag, weight)
+    hover = thrust / (2.0 * params.rho * math.pi * params.R**2)
+    v_i = brentq(lambda v: v - hover / math.hypot(speed * math.cos(tilt), speed * math.sin(tilt) + v), 1e-6, 50.0)
+    mu = speed * math.cos(tilt) / (params.Omega * params.R)
+    return thrust * v_i + profile_power(params) * (1.0 + 4.6 * mu**2) + drag * speed
+
+
+def test_the_power_curve_has_the_bucket_momentum_theory_gives():
+    """Level trims over 0-20 m/s on r50-flight.toml: the least power lies between 5 and 15 m/s, at the
+    speed momentum theory with Glauert's inflow gives (9 m/s, within the sweep's 1 m/s step), and lies
+    below the hover power by what it gives within 3 %. The trims' power and the closed form agree to
+    0.5 % at hover and at the bucket: the closed form leaves out the tail rotor's share of the lift
+    (0.3 % of T), the flapping's tilt of the thrust and the fuselage's drag in the downwash, which the
+    trims fly (measured: -0.24 % at hover, -0.04 % at 9 m/s; the drop 742 W against 750 W)."""
+    speeds = sweep_speeds(0.0, 20.0, 1.0)
+    sweep = trim_sweep(FLIGHT, speeds)
+    assert sweep.failure is None
+    power = np.array([point.power for point in sweep.trims])
+    closed = np.array([_momentum_power(FLIGHT, speed) for speed in speeds])
+    bucket, expected = int(power.argmin()), int(closed.argmin())
+    assert 5.0 <= speeds[bucket] <= 15.0 and abs(speeds[bucket] - speeds[expected]) <= 1.0
+    for i in (0, bucket):
+        assert power[i] == pytest.approx(closed[i], rel=5e-3), (speeds[i], power[i], closed[i])
+    assert power[0] - power[bucket] == pytest.approx(closed[0] - closed[expected], rel=0.03)
+
+
+@pytest.mark.parametrize("climb", [1.0, 3.0])
+def test_a_climbing_trim_takes_momentum_theorys_climb_power(climb):
+    """Vertical climb at W on r50-flight.toml: the trim's power grows over the hover's as momentum theory
+    gives, T_c (W/2 + sqrt((W/2)^2 + v_c^2)) - T_h v_h with v^2 = T / (2 rho A) at each trim's thrust
+    (docs/model.md 20; not m g W / FM, which overstates it; the climb's larger torque asks more of the
+    tail rotor, whose share of the lift changes T a little), within 1 % of the increase."""
+    hover, climbing = trim(FLIGHT), trim(FLIGHT, climb=climb)
+    v_h, v_c = (math.sqrt(point.thrust / (2.0 * FLIGHT.rho * math.pi * FLIGHT.R**2)) for point in (hover, climbing))
+    expected = climbing.thrust * (climb / 2.0 + math.sqrt((climb / 2.0) ** 2 + v_c**2)) - hover.thrust * v_h
+    assert climbing.power - hover.power == pytest.approx(expected, rel=0.01)
