@@ -211,13 +211,14 @@ def test_scheduled_is_a_registered_design():
 
 def test_acceleration_to_5_m_s_along_a_line():
     """From hover to 5 m/s along a line north on the MuJoCo plant (6 s: the speed-up takes 3.5 s).
-    Measured: cross-track at most 1.0 mm, speed error at most 0.028 m/s (the derived design: 4.4 mm,
-    0.028 m/s); the bounds are twice those."""
+    Measured: cross-track at most 11.0 mm, speed error at most 0.028 m/s (the derived design: 15.0 mm,
+    0.028 m/s); the bounds are twice those. (With the report's constant torque it was 1.0 mm: the
+    power's torque, docs/model.md 20, falls as the speed grows, and the tail rotor's side force with it.)"""
     waypoints = Waypoints([[60.0, 0.0, 0.0]], speed=5.0, face_course=True)
     trajectory = fly_mission(make_plant("mujoco", FLIGHT), controller_for("scheduled", FLIGHT), initial_state({}, FLIGHT), 6.0,
                              waypoints=waypoints)
     cross, speed = _script().errors(trajectory, waypoints)
-    assert np.max(cross) < 0.002 and np.max(np.abs(speed)) < 0.056
+    assert np.max(cross) < 0.022 and np.max(np.abs(speed)) < 0.056
     assert trajectory.state[-1, 3] == pytest.approx(5.0, abs=0.05)
 
 
