@@ -222,6 +222,18 @@ def _whole(lowest: int, highest: int = MAX_WHOLE):
     return whole
 
 
+def seed_range(text: str) -> range:
+    """FIRST-LAST (or one seed) for argparse, as the scripts take seeds: whole numbers from 0, FIRST <= LAST."""
+    first, _, last = text.partition("-")
+    try:
+        seeds = range(int(first), int(last or first) + 1)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected FIRST-LAST, whole numbers such as 1-5, got {text!r}") from None
+    if seeds.start < 0 or not seeds:
+        raise argparse.ArgumentTypeError(f"expected FIRST-LAST with 0 <= FIRST <= LAST, got {text!r}")
+    return seeds
+
+
 def _mission_path(text: str) -> Path:
     """A mission file's path for argparse: not empty (Path("") would name the current directory)."""
     if not text:

@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
+from mjheli.cli import seed_range
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensor_faults import SensorFault
 from mjheli.conditions.sensors import sensor_spec
@@ -239,21 +240,11 @@ def _hold(flights: list[Flight]) -> str:
     return f"{max(f.hold for f in flights):.2f} m"
 
 
-def _seeds(text: str) -> range:
-    first, _, last = text.partition("-")
-    try:
-        seeds = range(int(first), int(last or first) + 1)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected FIRST-LAST, whole numbers such as 1-3, got {text!r}") from None
-    if seeds.start < 1 or not seeds:
-        raise argparse.ArgumentTypeError(f"expected FIRST-LAST with 1 <= FIRST <= LAST, got {text!r}")
-    return seeds
-
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=_seeds, default=range(1, 3), help="seeds of the fault flights, FIRST-LAST (default 1-2)")
-    parser.add_argument("--false-alarm-seeds", type=_seeds, default=range(1, 21),
+    parser.add_argument("--seeds", type=seed_range, default=range(1, 3), help="seeds of the fault flights, FIRST-LAST (default 1-2)")
+    parser.add_argument("--false-alarm-seeds", type=seed_range, default=range(1, 21),
                         help="sensor seeds of the fault-free replays, FIRST-LAST (default 1-20)")
     parser.add_argument("--jobs", type=int, default=2, choices=range(1, 65), metavar="N", help="processes (default 2)")
     parser.add_argument("--json", type=Path, default=Path("faults.json"), help="where to write the results (default faults.json)")

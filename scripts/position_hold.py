@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.cli import duration_argument, figure_argument
+from mjheli.cli import duration_argument, figure_argument, seed_range
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensors import sensor_spec
 from mjheli.control.guidance import Waypoints, path_error
@@ -151,17 +151,6 @@ def figure(flights: list[Flight], path: str | Path) -> Path:
     return path
 
 
-def _seeds(text: str) -> range:
-    """FIRST-LAST (or one seed) for argparse: whole numbers from 0, FIRST <= LAST."""
-    first, _, last = text.partition("-")
-    try:
-        seeds = range(int(first), int(last or first) + 1)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected FIRST-LAST, whole numbers such as 1-5, got {text!r}") from None
-    if seeds.start < 0 or not seeds:
-        raise argparse.ArgumentTypeError(f"expected FIRST-LAST with 0 <= FIRST <= LAST, got {text!r}")
-    return seeds
-
 
 def _jobs(text: str) -> int:
     try:
@@ -175,7 +164,7 @@ def _jobs(text: str) -> int:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=_seeds, default=range(1, 6), help="seeds, FIRST-LAST (default 1-5)")
+    parser.add_argument("--seeds", type=seed_range, default=range(1, 6), help="seeds, FIRST-LAST (default 1-5)")
     parser.add_argument("--duration", type=duration_argument, default=60.0, help="seconds per flight (default 60)")
     parser.add_argument("--plant", choices=tuple(PLANTS), default="mujoco",
                         help="the plant flown (default mujoco; reference for the cross-check)")

@@ -60,12 +60,7 @@ def trim_curves(sweeps: dict[str, list[TrimResult]], path: str | Path, *, pedal_
     for axis in axes[-1]:
         axis.set_xlabel("airspeed V [m/s]")
     axes.flat[0].legend(fontsize=8)
-    figure.suptitle(title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=90)
-    plt.close(figure)
-    return path
+    return _saved(plt, figure, title, path)
 
 
 def root_locus(loci: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path, *, title: str = "modes across airspeed") -> Path:
@@ -94,6 +89,11 @@ def root_locus(loci: dict[str, tuple[np.ndarray, np.ndarray]], path: str | Path,
         axis.grid(True, alpha=0.3)
     whole.legend(fontsize=8)
     figure.colorbar(scatter, ax=slow, label="airspeed V [m/s]")
+    return _saved(plt, figure, title, path)
+
+
+def _saved(plt, figure, title: str, path: str | Path) -> Path:
+    """`figure` titled and written to `path` (a PNG, its folder made), then closed."""
     figure.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
