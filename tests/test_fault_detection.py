@@ -183,3 +183,15 @@ def test_the_recording_carries_the_events_and_the_faults_interval(tmp_path):
         sampled, acting = series(columns, f"signals/faults/{channel}")
         assert np.array_equal(acting[:, 0], [float(fault.active(t)) for t in sampled / 1e9]), channel
         assert acting.sum() > 0 and acting[0, 0] == 0.0
+
+
+@pytest.mark.parametrize("preset, limit", [("rtk", 1.0), ("standalone", 3.0 * math.sqrt(2.0 * (0.40287**2 + 1.2086**2)))])
+def test_the_position_is_lost_only_beyond_what_the_receiver_itself_gives(preset, limit):
+    """The position loop lets go where the horizontal 1-sigma passes 1 m or three times the receiver's
+    own sqrt(2 (noise^2 + drift^2)), whichever is larger: a standalone GPS's 1.80 m is its normal (a
+    fault-free standalone hold kept 1.8 m and flew without its position loop until this rule)."""
+    monitor = FaultMonitor(sensor_spec(preset), 0.02)
+    assert monitor.position_limit == pytest.approx(limit, rel=1e-12)
+    for sigma, known in ((0.99 * limit, True), (1.01 * limit, False)):
+        covariance = np.diag([sigma**2 / 2.0, sigma**2 / 2.0, 1.0])
+        assert monitor.position_known(10.0, covariance) is known

@@ -40,7 +40,9 @@ still tested, and the sensor is fused again once `READMIT_TIME` has passed witho
 (a dropout that ends, a freeze that thaws, a bias that the grown covariance of dead reckoning no
 longer tells from the truth). With the GPS out the filter dead-reckons on the IMU and its
 position covariance grows; `position_known` says when the horizontal position's 1-sigma
-sqrt(P_nn + P_ee) exceeds `POSITION_SIGMA_LIMIT`, and the loop then stops holding position (it
+sqrt(P_nn + P_ee) exceeds the larger of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times
+what the receiver itself gives, sqrt(2 (noise^2 + drift^2)) of its horizontal figures (a
+standalone GPS's 1.8 m is its normal, not a fault), and the loop then stops holding position (it
 holds attitude and height: no velocity asked, no position fed back). Without accommodation the
 tests run and log the same way (every alarm at least `REARM_TIME` after the last of its test),
 and nothing is excluded.
@@ -67,6 +69,7 @@ READMIT_TIME = 1.0  # s without an alarm before an excluded sensor is fused agai
 # a choice, ten times the RTK hold's 95th percentile in wind (the README's position table); past it the
 # helicopter holds attitude and height and drifts only as its velocity estimate does.
 POSITION_SIGMA_LIMIT = 1.0  # m
+POSITION_SIGMA_FACTOR = 3.0  # times the receiver's own horizontal 1-sigma
 _SIEGMUND_CORRECTION = 1.166  # Siegmund's b = h + 1.166 for N(0, 1) steps
 IMU_CHANNELS = ("gyro_p", "gyro_q", "gyro_r", "accel_x", "accel_y", "accel_z")
 
@@ -151,6 +154,8 @@ class FaultMonitor:
         self.events: list[FaultEvent] = []
         self._last_alarm: dict[tuple[str, str], float] = {}
         self._position_known = True
+        receiver = math.sqrt(2.0 * (spec.gps_horizontal_noise**2 + spec.gps_horizontal_drift**2))
+        self.position_limit = max(POSITION_SIGMA_LIMIT, POSITION_SIGMA_FACTOR * receiver)  # m, `position_known`
         self.nis: dict[str, list[tuple[float, float]]] = {"compass": [], "gps": []}  # (time, NIS) of every innovation tested
 
     # --- the filter's gate ---
@@ -211,16 +216,16 @@ class FaultMonitor:
 
     # --- what the loop may trust ---
     def position_known(self, time: float, covariance: np.ndarray) -> bool:
-        """Whether the filter knows the horizontal position well enough to hold a point (`POSITION_SIGMA_LIMIT`);
+        """Whether the filter knows the horizontal position well enough to hold a point (`position_limit`);
         always with accommodation off. A change is logged."""
         if not self.accommodate:
             return True
         sigma = math.sqrt(float(covariance[0, 0] + covariance[1, 1]))
-        known = sigma <= POSITION_SIGMA_LIMIT
+        known = sigma <= self.position_limit
         if known != self._position_known:
             self._position_known = known
             what = ("position held", f"horizontal 1-sigma {sigma:.2f} m: holding the point again") if known else \
-                ("position lost", f"horizontal 1-sigma {sigma:.2f} m over {POSITION_SIGMA_LIMIT:g} m: holding attitude and height")
+                ("position lost", f"horizontal 1-sigma {sigma:.2f} m over {self.position_limit:.3g} m: holding attitude and height")
             self.events.append(FaultEvent(time, "position", *what))
         return known
 

@@ -33,7 +33,7 @@ excluded) is read as what the loop knows of it instead: accommodating, a rate fr
 controller's model-based predictor (its x^(k|k-1), built-in designs; others: the filter's last rate)
 or the specific force of unaccelerated flight in the estimated attitude; without accommodation the
 axis's last valid value, as a driver that does not check its data would hold it. When the filter no
-longer knows its position to `POSITION_SIGMA_LIMIT` the position loop asks for no velocity and feeds
+longer knows its position to its `position_limit` the position loop asks for no velocity and feeds
 back no position. The monitor's events are recorded with their delays since the fault's onset.
 Without faults, and while the monitor finds nothing, every float is as without it.
 """
