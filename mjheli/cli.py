@@ -685,6 +685,8 @@ def _fly(args: argparse.Namespace) -> int:
                                          conditions=conditions or Conditions(height=args.height), sensors=sensors,
                                          sensor_seed=args.sensor_seed, waypoints=None if plan is not None else waypoints,
                                          plan=plan, scenario=case, faults=faults, accommodate=not args.no_accommodation)
+    except InputError as error:  # fly_mission's own checks of its arguments, before anything flies
+        args.parser.error(str(error))
     except MjheliError as error:
         print(f"mjheli fly: the {FLIGHT_PLANT} flight failed: {error}", file=sys.stderr)
         if target is not None:

@@ -246,3 +246,13 @@ def test_fly_cli_flies_the_scheduled_design_facing_the_course(capsys):
     with pytest.raises(SystemExit):
         main(["fly", "--square", "20", "--face-course", "--heading", "1", "--headless"])
     assert "--face-course: the heading follows the course" in capsys.readouterr().err
+
+
+def test_fly_cli_refuses_a_path_beyond_the_schedule_in_one_line_exit_2(capsys):
+    from mjheli.cli import main
+    with pytest.raises(SystemExit) as exit_:
+        main(["fly", "--params", str(MODEL_DIR / "r50-flight.toml"), "--design", "scheduled", "--square", "200", "--speed", "30",
+              "--face-course", "--headless"])
+    assert exit_.value.code == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "the scheduled design's trims end at 20 m/s, and the path asks up to 30 m/s" in error[0]
