@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.conditions.sensors import Reading, SensorSpec
+from mjheli.conditions.sensors import Reading, SensorSpec, read_only
 from mjheli.errors import InputError, ParameterError
 from mjheli.physics.params import entry_value, read_toml
 
@@ -303,10 +303,10 @@ class FaultInjector:
             self._last[name] = values.copy()
         if not self.faults:
             return reading
-        return dataclasses.replace(reading, gyro=_read_only(fields["gyro"]), accel=_read_only(fields["accel"]),
-                                   gyro_mean=_read_only(fields["gyro_mean"]), accel_mean=_read_only(fields["accel_mean"]),
-                                   heading=float(fields["heading"]), gps_position=_read_only(fix["gps_position"].copy()),
-                                   gps_velocity=_read_only(fix["gps_velocity"].copy()), gps_fix_time=fix_time)
+        return dataclasses.replace(reading, gyro=read_only(fields["gyro"]), accel=read_only(fields["accel"]),
+                                   gyro_mean=read_only(fields["gyro_mean"]), accel_mean=read_only(fields["accel_mean"]),
+                                   heading=float(fields["heading"]), gps_position=read_only(fix["gps_position"].copy()),
+                                   gps_velocity=read_only(fix["gps_velocity"].copy()), gps_fix_time=fix_time)
 
     def _fault_value(self, fault: SensorFault, fields: dict, name: str, axis: int | None, time: float) -> None:
         """Apply `fault` to fields[name] (its `axis`, or the scalar) in place."""
@@ -386,7 +386,3 @@ def _with(vector: np.ndarray, axis: int, value: float) -> np.ndarray:
     changed[axis] = value
     return changed
 
-
-def _read_only(vector: np.ndarray) -> np.ndarray:
-    vector.flags.writeable = False
-    return vector

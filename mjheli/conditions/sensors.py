@@ -315,9 +315,9 @@ def _imu(truths: tuple[np.ndarray, ...], bias: np.ndarray, stream: np.random.Gen
     sensor) and the bias of the next sample."""
     white, steps = stream.standard_normal(3), stream.standard_normal(3)
     if noise == 0.0 and bias_sigma == 0.0 and walk == 0.0:
-        return tuple(_read_only(truth) for truth in truths), bias
+        return tuple(read_only(truth) for truth in truths), bias
     error = bias + noise / math.sqrt(dt) * white
-    return tuple(_read_only(truth + error) for truth in truths), bias + walk * math.sqrt(dt) * steps
+    return tuple(read_only(truth + error) for truth in truths), bias + walk * math.sqrt(dt) * steps
 
 
 def _markov(value, sigma, tau: float, dt: float, draws):
@@ -331,7 +331,7 @@ def _markov(value, sigma, tau: float, dt: float, draws):
 
 def _noisy(truth: np.ndarray, sigma: np.ndarray, draws: np.ndarray, drift=0.0, drift_sigma=0.0) -> np.ndarray:
     """truth plus sigma times the draws plus a drift, leaving the axes without either as they are (bit for bit)."""
-    return _read_only(np.where((sigma > 0.0) | (np.asarray(drift_sigma) > 0.0), truth + sigma * draws + drift, truth))
+    return read_only(np.where((sigma > 0.0) | (np.asarray(drift_sigma) > 0.0), truth + sigma * draws + drift, truth))
 
 
 def _wrap(angle: float) -> float:
@@ -339,7 +339,8 @@ def _wrap(angle: float) -> float:
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
-def _read_only(vector: np.ndarray) -> np.ndarray:
+def read_only(vector: np.ndarray) -> np.ndarray:
+    """`vector`, made unwritable: a Reading's arrays are what was read, for every reader alike."""
     vector.flags.writeable = False
     return vector
 

@@ -50,7 +50,7 @@ from scipy.spatial.transform import Rotation
 
 from mjheli.conditions.flight_conditions import Conditions, GustStream, ServoBank, air_at, turbulence_warning
 from mjheli.conditions.sensor_faults import FaultInjector
-from mjheli.conditions.sensors import Reading, Sensors, SensorSpec
+from mjheli.conditions.sensors import Reading, Sensors, SensorSpec, read_only
 from mjheli.control.controller import SAMPLE_TIME, HoverController
 from mjheli.control.design import ControllerDesign, make_design, with_noise
 from mjheli.control.fault_detection import IMU_CHANNELS, FaultEvent, FaultMonitor
@@ -207,8 +207,9 @@ def yaw_balanced_pedal(params: Params, inputs: np.ndarray, state: np.ndarray, he
         return rotor_step(params, np.zeros(6), state[ROTOR_STATES], flown, height=height).rotor.torque[2]
 
     lower, upper = map(float, limits[U_PED])
-    if moment(lower) * moment(upper) > 0.0:  # the pedal cannot balance it: hold the nearer end
-        return lower if abs(moment(lower)) < abs(moment(upper)) else upper
+    at_lower, at_upper = moment(lower), moment(upper)
+    if at_lower * at_upper > 0.0:  # the pedal cannot balance it: hold the nearer end
+        return lower if abs(at_lower) < abs(at_upper) else upper
     return float(brentq(moment, lower, upper, xtol=1e-12))
 
 
@@ -264,12 +265,8 @@ def _imu_known(reading: Reading, monitor: FaultMonitor, last_valid: dict, naviga
         last_valid[name] = values.copy()
     if all(np.array_equal(values, getattr(reading, name)) for name, values in fields.items()):
         return reading
-    return dataclasses.replace(reading, **{name: _read_only(values) for name, values in fields.items()})
+    return dataclasses.replace(reading, **{name: read_only(values) for name, values in fields.items()})
 
-
-def _read_only(vector: np.ndarray) -> np.ndarray:
-    vector.flags.writeable = False
-    return vector
 
 
 def _with_delays(events: list[FaultEvent], faults) -> tuple[FaultEvent, ...]:
@@ -350,6 +347,7 @@ def fly_mission(
         state = plant.state
         phi, theta, psi = state[EULER]
         over_ground = skid_height(conditions.height, state[POSITION], phi, theta)
+        hub = hub_height(params.vector, conditions.height, float(state[POSITION][2]), phi, theta)
         skids = _skid_contacts(plant, over_ground)
         touching = bool(skids)
         for i, contact in enumerate(skids):
@@ -416,8 +414,7 @@ def fly_mission(
             controller.reset()
             command = flown_last.copy()
             command[U_COL] = collective
-            command[U_PED] = yaw_balanced_pedal(params, command, state, hub_height(params.vector, conditions.height,
-                                                                                  float(state[POSITION][2]), phi, theta), limits)
+            command[U_PED] = yaw_balanced_pedal(params, command, state, hub, limits)
             held, estimate = command, controller.estimate
         elif builtin:
             command = controller.command(fed, feedforward)
@@ -431,8 +428,7 @@ def fly_mission(
                             ("heading", reading.heading), ("asked", asked), ("target", target), ("servo", flown),
                             ("navigation", navigated), ("navigation_covariance", covariance), ("sensor_errors", carried),
                             ("height_over_ground", over_ground), ("skid_force", sum(c.normal_force for c in skids)),
-                            ("ground_effect", 1.0 / ground_effect(params.vector, hub_height(params.vector, conditions.height,
-                                                                                            float(state[POSITION][2]), phi, theta)))):
+                            ("ground_effect", 1.0 / ground_effect(params.vector, hub))):
             if value is not None:
                 rows[name].append(np.array(value, dtype=float))
         flown_last = held
