@@ -1,6 +1,6 @@
 """Sensor faults flown, detected and accommodated: the README's table (issue 26).
 
-    python scripts/faults.py [--seeds 1-2] [--false-alarm-seeds 1-20] [--jobs 2] [--json PATH] [--readme README.md]
+    python scripts/faults.py [--seeds 1-5] [--false-alarm-seeds 1-900] [--jobs 2] [--json PATH] [--readme README.md]
     python scripts/faults.py --false-alarms-only --false-alarm-seeds 1-900 --json /tmp/false-alarms.json
     python scripts/faults.py --results /tmp/false-alarms.json --readme README.md
 
@@ -10,9 +10,10 @@ each fault of `CASES` begins at `ONSET` + 0.5 (seed - 1) s, so that the seeds me
 phases of the fixes and the gusts. A flight's figures: whether the monitor named a fault after the
 onset (detected), whether it named the faulty sensor (isolated), the delay of its first event since
 the onset, and the 95th percentile of the horizontal distance of the TRUE position from the point
-from the onset to the end ("hold"); a flight that ends on the ground or diverges is a crash. Each
-fault is flown with accommodation and, for the faults the issue judges (GPS dropouts and compass
-faults) and a few others, without it too.
+while the fault acts ("during") and from its end to the flight's ("after"); a flight that ends on
+the ground or diverges is a crash. Each fault is flown with accommodation and, for the faults the
+issue judges (GPS dropouts and compass faults) and a few others, without it too. The defaults are
+the README's table: 5 seeds and 10 flight-hours of false-alarm replays, about an hour on 2 cores.
 
 The false-alarm rate is measured by replaying the sensors, the filter and the monitor without the
 plant (`mjheli.flights.fault_replay`) over the fault-free flight of seed 1, once per seed of
@@ -28,6 +29,7 @@ to a JSON file and, with --readme, between `<!-- faults start -->` and `<!-- fau
 from __future__ import annotations
 
 import argparse
+import collections
 import concurrent.futures
 import dataclasses
 import json
@@ -82,18 +84,25 @@ class Case:
 CASES = (
     Case("gps", "dropout", judged=True),
     Case("gps", "stuck", judged=True),
+    Case("gps", "noise", 10.0),
     Case("gps", "noise", 100.0),
+    Case("gps_north", "bias", 0.05),
     Case("gps_north", "bias", 0.3, judged=True),
     Case("gps_north", "bias", 2.0),
+    Case("gps_down", "bias", 0.3),
+    Case("gps_east", "drift", 0.01),
     Case("gps_east", "drift", 0.05),
+    Case("gps_velocity_north", "bias", 0.1),
     Case("gps_velocity_north", "bias", 0.3),
     Case("gps_east", "spike", 1.0),
     Case("compass", "bias", 0.05, judged=True),
     Case("compass", "bias", 0.3, judged=True),
     Case("compass", "bias", 2.0, judged=True),
+    Case("compass", "drift", 0.005, judged=True),
     Case("compass", "drift", 0.02, judged=True),
     Case("compass", "stuck", judged=True),
     Case("compass", "dropout", judged=True),
+    Case("compass", "noise", 10.0),
     Case("compass", "noise", 100.0),
     Case("compass", "spike", 0.5),
     Case("gyro_p", "bias", 0.05),
@@ -113,8 +122,10 @@ class Flight:
     seed: int
     accommodate: bool
     onset: float
+    end: float  # s, the fault's end (inf: to the end of the flight)
     crash: str  # "" or what ended the flight
-    hold: float  # m, 95th percentile of the horizontal distance from the onset on; nan for a crash
+    hold_during: float  # m, 95th percentile of the horizontal distance while the fault acts; nan for a crash
+    hold_after: float  # m, the same from the fault's end on; nan for a crash or a fault to the end
     delay: float  # s, of the first event after the onset; nan: not detected
     isolated: bool  # the first event names the faulty sensor
     sensor: str  # what the first event named
@@ -132,6 +143,7 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
     sensors = sensor_spec("rtk")
     faults = () if case is None else (case.fault(seed),)
     onset = faults[0].start if faults else DURATION
+    end = min(faults[0].end, DURATION) if faults else DURATION
     label = "none" if case is None else case.label
     channel = "" if case is None else case.channel
     try:
@@ -139,17 +151,23 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
                              conditions=_conditions(seed), sensors=sensors, sensor_seed=seed, waypoints=Waypoints.hold(ORIGIN),
                              faults=faults, accommodate=accommodate)
     except MjheliError as error:
-        return Flight(label, channel, seed, accommodate, onset, f"crash at t = {getattr(error, 'time', math.nan):.1f} s", math.nan,
-                      math.nan, False, "", 0, ()), None
+        return Flight(label, channel, seed, accommodate, onset, end, f"crash at t = {getattr(error, 'time', math.nan):.1f} s",
+                      math.nan, math.nan, math.nan, False, "", 0, ()), None
     events = [e for e in flight.mission.events if e.sensor != "position"]
-    after = [e for e in events if e.time >= onset - 1e-9]
+    false_alarms = sum(e.time < onset - 1e-9 for e in events)
     first = first_detection(events, onset)
-    error = path_error(flight.state[:, :3], np.zeros((1, 3)))[flight.time >= onset - 1e-9]
-    result = Flight(label, channel, seed, accommodate, onset, "", float(np.percentile(error, 95)) if len(error) else math.nan,
+    error = path_error(flight.state[:, :3], np.zeros((1, 3)))
+    during, after = error[(flight.time >= onset - 1e-9) & (flight.time < end - 1e-9)], error[flight.time >= end - 1e-9]
+    result = Flight(label, channel, seed, accommodate, onset, end, "", _percentile(during), _percentile(after),
                     math.nan if first is None else first.time - onset, first is not None and first.sensor == faulty_sensor(channel),
-                    "" if first is None else first.sensor, len(events) - len(after),
+                    "" if first is None else first.sensor, false_alarms,
                     tuple(f"{e.time:.2f} s {e.text}" for e in flight.mission.events))
     return result, flight if case is None else None
+
+
+def _percentile(error: np.ndarray) -> float:
+    """The 95th percentile of a hold's errors, nan for none (a fault to the flight's end has no "after")."""
+    return float(np.percentile(error, 95)) if len(error) > 1 else math.nan
 
 
 def _fly(task):
@@ -165,7 +183,7 @@ def _replay(task) -> tuple[int, int, float]:
     return seed, len(monitor.events), float(truth.time[-1])
 
 
-def run(seeds=range(1, 3), false_alarm_seeds=range(1, 21), jobs: int = 2) -> dict:
+def run(seeds=range(1, 6), false_alarm_seeds=range(1, 901), jobs: int = 2) -> dict:
     """Every case and seed (with and, where judged, without accommodation), and the false-alarm replays;
     no seeds: the fault-free flight and the replays alone."""
     started = time.time()
@@ -217,35 +235,38 @@ def table(results: dict) -> str:
     seeds = sorted({f.seed for f in flights})
     lines = [false_alarm_line(results["false_alarms"]), "",
              f"Each fault from t = {ONSET:g} s (+ 0.5 s per seed), {FAULT_LENGTH:g} s long unless marked, seeds {seeds[0]}-{seeds[-1]}, "
-             f"{DURATION:g} s holds on r50-flight.toml, rtk, W = {WIND:g} m/s with turbulence, servos. Delay: median and largest "
-             "of the detected; hold: 95th percentile of the true horizontal distance from the onset on, the worst seed.", "",
-             "| fault | detected | isolated as | delay median (largest) | hold, accommodated | hold, not accommodated |",
+             f"{DURATION:g} s holds on r50-flight.toml, rtk, W = {WIND:g} m/s with turbulence, servos. Isolated: the sensors the "
+             "first alarms named, and how often; delay: of the first alarm, median and 95th percentile over the detected; hold: "
+             "95th percentile of the true horizontal distance from the point while the fault acts / after its end, the worst seed.",
+             "", "| fault | detected | isolated as | delay median, p95 | hold, accommodated | hold, not accommodated |",
              "|---|---|---|---|---|---|"]
     for case in CASES:
         mine = [f for f in flights if f.case == case.label]
         on = [f for f in mine if f.accommodate]
         off = [f for f in mine if not f.accommodate]
         delays = [f.delay for f in on if not math.isnan(f.delay)]
-        named = sorted({f.sensor for f in on if f.sensor})
-        delay = f"{np.median(delays):.2f} s ({max(delays):.2f} s)" if delays else "-"
-        lines.append(f"| {case.label} | {len(delays)}/{len(on)} | {', '.join(named) or '-'} | {delay} | {_hold(on)} | "
+        named = collections.Counter(f.sensor for f in on if f.sensor)
+        isolated = ", ".join(f"{sensor} {count}" for sensor, count in sorted(named.items(), key=lambda item: (-item[1], item[0])))
+        delay = f"{np.median(delays):.2f} s, {np.percentile(delays, 95):.2f} s" if delays else "-"
+        lines.append(f"| {case.label} | {len(delays)}/{len(on)} | {isolated or '-'} | {delay} | {_hold(on)} | "
                      f"{_hold(off) if off else 'not flown'} |")
     return "\n".join(lines)
 
 
 def _hold(flights: list[Flight]) -> str:
+    """The worst seed's hold during / after the fault (m), or the crashes."""
     crashes = [f for f in flights if f.crash]
     if crashes:
-        return f"{len(crashes)}/{len(flights)} crashed ({crashes[0].crash})"
-    return f"{max(f.hold for f in flights):.2f} m"
-
+        return f"{len(crashes)}/{len(flights)} crashed (seed {crashes[0].seed}: {crashes[0].crash})"
+    after = [f.hold_after for f in flights if not math.isnan(f.hold_after)]
+    return f"{max(f.hold_during for f in flights):.2f} / " + (f"{max(after):.2f} m" if after else "- m")
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=seed_range, default=range(1, 3), help="seeds of the fault flights, FIRST-LAST (default 1-2)")
-    parser.add_argument("--false-alarm-seeds", type=seed_range, default=range(1, 21),
-                        help="sensor seeds of the fault-free replays, FIRST-LAST (default 1-20)")
+    parser.add_argument("--seeds", type=seed_range, default=range(1, 6), help="seeds of the fault flights, FIRST-LAST (default 1-5)")
+    parser.add_argument("--false-alarm-seeds", type=seed_range, default=range(1, 901),
+                        help="sensor seeds of the fault-free replays, FIRST-LAST (default 1-900: 10 flight-hours)")
     parser.add_argument("--jobs", type=int, default=2, choices=range(1, 65), metavar="N", help="processes (default 2)")
     parser.add_argument("--json", type=Path, default=Path("faults.json"), help="where to write the results (default faults.json)")
     parser.add_argument("--readme", type=Path, default=None, help="write the table into this README's faults block")

@@ -74,6 +74,30 @@ def test_the_cusum_threshold_gives_its_run_length():
     assert np.mean(runs) == pytest.approx(2000.0, rel=4 / math.sqrt(400) + 0.03)
 
 
+def _cusum_alarms(monitor: FaultMonitor, z: np.ndarray) -> list[float]:
+    """The times of the GPS CUSUM's alarms over whitened innovations `z` (S = I), a fix each 1 / gps_rate s."""
+    for k, innovation in enumerate(z):
+        monitor.gate("gps", k / RTK.gps_rate, innovation, np.eye(6))
+    return [e.time for e in monitor.events if e.test == "cusum"]
+
+
+def test_the_cusum_takes_off_a_slow_wander_and_still_finds_a_step(monkeypatch):
+    """A slow wander on white innovations, as the consider states leave in the GPS's (module docstring): 0.35 sigma with
+    a 200 s period, so 10 s means vary about 7 times as much as white noise's (measured up to 7.6 on the GPS's). The CUSUM
+    less its CUSUM_MEMORY mean raises nothing in 20 minutes, where Page's plain one (an infinite memory) alarms (13
+    times); a 2-sigma step on one axis is still found within 3 s (expected 0.9 s, Siegmund)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(12000) / RTK.gps_rate
+    wander = rng.standard_normal((12000, 6)) + 0.35 * np.sin(2.0 * math.pi * t / 200.0)[:, None]
+    assert _cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), wander) == []
+    step = rng.standard_normal((1000, 6))
+    step[600:, 2] += 2.0
+    alarms = _cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), step)
+    assert len(alarms) >= 1 and 60.0 <= alarms[0] <= 63.0
+    monkeypatch.setattr(fault_detection, "CUSUM_MEMORY", math.inf)
+    assert len(_cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), wander)) > 0
+
+
 def test_the_innovations_are_chi_square_on_fault_free_data():
     """NIS means of a consistent filter: dof (1 for the compass, 6 for a fix), within 4 standard errors of white
     chi-square samples (sqrt(2 dof / n)); no alarm in 20 s."""
@@ -84,11 +108,24 @@ def test_the_innovations_are_chi_square_on_fault_free_data():
         assert nis.mean() == pytest.approx(dof, abs=4 * math.sqrt(2 * dof / len(nis))), sensor
 
 
-def test_a_compass_bias_step_is_found_at_once_and_excluded():
+def test_a_compass_bias_step_is_found_at_once_and_refused():
+    """Every sample of a 0.3 rad step is over the NIS threshold: each is refused by that test, none reaches the CUSUM."""
     monitor = replay(hover_truth(8.0), RTK, seed=4, faults=(parse_fault("compass=bias:0.3@5"),), accommodate=True)
     first = monitor.events[0]
     assert (first.sensor, first.test) == ("compass", "nis") and first.time == pytest.approx(5.0, abs=1e-9)
-    assert "compass" in monitor.excluded  # still faulty: no readmission
+    assert len(monitor.events) == 1 and "compass" in monitor.faulty and not monitor.excluded  # still faulty: no readmission
+
+
+def test_a_gps_spike_costs_its_fix_not_the_receiver():
+    """1 m on one fix a second: each spike is refused by the NIS test, the fixes between them are fused (their NIS stays
+    that of fault-free fixes) and the receiver is never excluded."""
+    monitor = replay(hover_truth(9.0), RTK, seed=4, faults=(parse_fault("gps_east=spike:1@5"),), accommodate=True)
+    # a spike a second, READMIT_TIME apart: each an alarm of its own, the receiver restored between them, never excluded
+    assert {(e.sensor, e.test) for e in monitor.events} == {("gps", "nis"), ("gps", "restored")}
+    assert monitor.events[0].time < 5.0 + 0.2 and not monitor.excluded
+    times, nis = np.array(monitor.nis["gps"]).T
+    between = nis[(times > 5.0) & (nis < monitor.nis_thresholds["gps"])]
+    assert len(between) > 30 and between.mean() == pytest.approx(6.0, abs=4 * math.sqrt(12 / len(between)))
 
 
 def test_a_small_compass_drift_is_found_by_the_cusum():
@@ -103,7 +140,8 @@ def test_a_gps_dropout_times_out_and_the_gps_comes_back():
     found, back = monitor.events[0], monitor.events[-1]
     bound = GPS_TIMEOUT_FIXES / RTK.gps_rate + RTK.gps_latency + DT  # the last fix came at most a sample before the onset
     assert (found.sensor, found.test) == ("gps", "timeout") and 4.0 < found.time <= 4.0 + bound
-    assert (back.sensor, back.test) == ("gps", "restored") and 9.0 < back.time < 9.0 + 1.0 + 0.2
+    # fused again with the first fix delivered after the dropout (the newest taken by then), within a fix period of its end
+    assert (back.sensor, back.test) == ("gps", "restored") and 9.0 <= back.time <= 9.0 + 1.0 / RTK.gps_rate + DT
 
 
 # --- flights: r50-flight.toml, rtk, a 5 m/s wind with turbulence, a hold ---
@@ -121,10 +159,9 @@ def _hold_error(flight, since: float) -> np.ndarray:
 
 @pytest.mark.slow
 def test_a_15_s_gps_dropout_in_a_hold_does_not_crash():
-    """Measured (seed 1): 95th percentile 1.18 m and largest 1.49 m from the onset on with accommodation; 0.98 m and 1.28 m
-    without. The filter dead-reckons either way (a missing fix is not fused), so the drift is that of the IMU's; what
-    accommodation adds is knowing it: the position loop lets go at 1 m of 1-sigma, and the GPS is fused again 1 s after
-    it is back. The bounds: 2 m, and the fault-free hold's 0.2 m largest error once the GPS is back."""
+    """The filter dead-reckons either way (a missing fix is not fused), so the drift is that of the IMU's (README's faults
+    table); what accommodation adds is knowing it: the position loop lets go at 1 m of 1-sigma, and the GPS is fused again
+    with its first fix after the dropout. The bounds: 2 m, and 0.5 m once the GPS has been back for 10 s."""
     flight = _hold(("gps=dropout@10:25",), accommodate=True)
     error = _hold_error(flight, 10.0)
     assert error.max() < 2.0
@@ -146,12 +183,18 @@ def test_a_compass_fault_crashes_without_accommodation_and_not_with_it():
 
 
 @pytest.mark.slow
-def test_a_stuck_gps_drifts_less_with_accommodation():
-    """A receiver that repeats its last fix for 15 s: fused, the filter believes it stands still and the hold drifts to
-    3.57 m (95th percentile from the onset, measured); excluded at the third equal fix, dead reckoning keeps 1.47 m."""
-    accommodated = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=True), 10.0), 95)
-    plain = np.percentile(_hold_error(_hold(("gps=stuck@10:25",), accommodate=False), 10.0), 95)
-    assert accommodated < 2.0 < plain
+def test_a_stuck_gps_is_excluded_at_its_third_fix_and_restored_after_it():
+    """A receiver that repeats its last fix for 15 s: the frozen test excludes it at the third equal fix (the first
+    frozen one is delivered gps_latency after the onset), the hold dead-reckons within 2 m (95th percentile from the
+    onset, measured 1.60 m; fusing the frozen fixes held 1.35 m, their frozen velocity being a hold's, near zero), and
+    it is fused again a READMIT_TIME after its last frozen fix."""
+    flight = _hold(("gps=stuck@10:25",), accommodate=True)
+    found = flight.mission.events[0]
+    assert (found.sensor, found.test) == ("gps", "frozen") and 10.0 < found.time <= 10.0 + RTK.gps_latency + 2 / RTK.gps_rate
+    assert np.percentile(_hold_error(flight, 10.0), 95) < 2.0
+    back = next(e for e in flight.mission.events if e.test == "restored")
+    last_frozen = 25.0 - 1.0 / RTK.gps_rate  # the last fix delivered within the fault
+    assert back.sensor == "gps" and back.time == pytest.approx(last_frozen + fault_detection.READMIT_TIME, abs=1.0 / RTK.gps_rate)
 
 
 def test_a_scalar_innovation_is_whitened_as_cholesky_and_solve_do_it():

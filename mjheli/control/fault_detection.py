@@ -12,9 +12,15 @@ reading for data that is not there or cannot be real. The tests, per sensor:
   and Navigation", 2001, section 5.4.2), against its quantile of 1 - alpha; one sample over it alarms
   (a step, a spike, a burst of noise);
 - "cusum": Page's two-sided CUSUM (E. S. Page, "Continuous inspection schemes", Biometrika 41, 1954)
-  on each component of the whitened innovation z = L^-1 nu (S = L L'), N(0, 1) and white for a
-  consistent filter: g+ = max(0, g+ + z - k), g- = max(0, g- - z - k) with k = `CUSUM_SHIFT` / 2, alarming
-  at g > h (a drift, a small bias the filter's drift states begin to take up);
+  on each component of the whitened innovation z = L^-1 nu (S = L L'), N(0, 1) for a consistent
+  filter, less its own slow mean m: y = z - m, g+ = max(0, g+ + y - k), g- = max(0, g- - y - k) with
+  k = `CUSUM_SHIFT` / 2, alarming at g > h (a drift, a small bias the filter's drift states begin to
+  take up); m is the exponential mean of the earlier z with time constant `CUSUM_MEMORY`. The
+  whitened innovations are white from one fix to the next but not over minutes: the horizontal
+  accelerometer biases, consider states (`mjheli.control.navigation`), leave a wander in the GPS's,
+  whose 10 s means vary up to 8 times as much as white noise's (none without the biases; docs/model.md
+  section 22). A plain CUSUM sums that wander into alarms; less m, the test keeps what changed within
+  the last `CUSUM_MEMORY` s, and a 1-sigma step is still found (its median delay grows by a tenth);
 - "no data": a NaN reading (an IMU axis or the compass); "timeout": no new GPS fix for
   `GPS_TIMEOUT_FIXES` fix periods past its latency; "frozen": `FROZEN_REPEATS` equal readings in a
   row of a channel with white noise, which a real one never repeats exactly.
@@ -35,12 +41,16 @@ IMU axis such as "gyro_p"). A gyro or accelerometer fault that is not a dropout 
 the attitude and velocity wrong, and so shows in the GPS's and the compass's innovations: it is
 detected, but isolated as theirs (scripts/faults.py's table says how often).
 
-Accommodation (`accommodate=True`): the isolated sensor is excluded, its innovations refused; they are
-still tested, and the sensor is fused again once `READMIT_TIME` has passed without an alarm of its
-(a dropout that ends, a freeze that thaws, a bias that the grown covariance of dead reckoning no
-longer tells from the truth). With the GPS out the filter dead-reckons on the IMU and its
-position covariance grows; `position_known` says when the horizontal position's 1-sigma
-sqrt(P_nn + P_ee) exceeds the larger of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times
+Accommodation (`accommodate=True`): a sample over its NIS threshold is refused, the sensor marked
+faulty (`faulty`), its other samples fused (a spike costs one fix, not the receiver); only the samples
+the NIS test passes go on to the CUSUM, which looks for the small lasting shift among them. A sensor
+that the CUSUM or a deterministic test finds faulty is excluded (`excluded`), all its innovations
+refused and still tested. One excluded for missing data is fused again with its first data (a
+dropout that ends: the fix is still gated, against the covariance dead reckoning has grown); any
+other faulty sensor is restored once `READMIT_TIME` has passed without an alarm of its (a freeze
+that thaws, a bias that the grown covariance of dead reckoning no longer tells from the truth).
+With the GPS out the filter dead-reckons on the IMU and its position covariance grows; `position_known`
+says when the horizontal position's 1-sigma sqrt(P_nn + P_ee) exceeds the larger of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times
 what the receiver itself gives, sqrt(2 (noise^2 + drift^2)) of its horizontal figures (a
 standalone GPS's 1.8 m is its normal, not a fault), and the loop then stops holding position (it
 holds attitude and height: no velocity asked, no position fed back). Without accommodation the
@@ -61,10 +71,12 @@ from mjheli.conditions.sensors import Reading, SensorSpec
 
 FALSE_ALARM_RATE = 0.1  # per hour and test of fault-free flight
 CUSUM_SHIFT = 1.0  # the mean shift the CUSUM is designed for, in standard deviations of the innovation
+CUSUM_MEMORY = 20.0  # s, the time constant of the slow mean the CUSUM takes off (docs/model.md section 22)
 GPS_TIMEOUT_FIXES = 5  # fix periods without a new fix
 FROZEN_REPEATS = 3  # equal readings in a row
 REARM_TIME = 1.0  # s between two logged alarms of one test, without accommodation
-READMIT_TIME = 1.0  # s without an alarm before an excluded sensor is fused again
+READMIT_TIME = 1.0  # s without an alarm before a sensor excluded by a statistical test is fused again
+DATA_TESTS = ("no data", "timeout")  # a sensor these excluded is fused again with its first data
 # The position loop holds a point while the filter knows its horizontal position to 1 m (1-sigma, drms):
 # a choice, ten times the RTK hold's 95th percentile in wind (the README's position table); past it the
 # helicopter holds attitude and height and drifts only as its velocity estimate does.
@@ -106,19 +118,22 @@ def cusum_threshold(dof: int, per_hour: float, rate: float = FALSE_ALARM_RATE, s
 
 
 class _Cusum:
-    """Page's two-sided CUSUM on each component of a whitened innovation."""
+    """Page's two-sided CUSUM on each component of a whitened innovation less its slow mean, one step per `period` s."""
 
-    def __init__(self, dof: int, threshold: float):
+    def __init__(self, dof: int, threshold: float, period: float):
         self.threshold, self.k = threshold, 0.5 * CUSUM_SHIFT
-        self.high, self.low = np.zeros(dof), np.zeros(dof)
+        self.memory = math.exp(-period / CUSUM_MEMORY)
+        self.high, self.low, self.mean = np.zeros(dof), np.zeros(dof), np.zeros(dof)
 
     def step(self, z: np.ndarray) -> bool:
-        self.high = np.maximum(0.0, self.high + z - self.k)
-        self.low = np.maximum(0.0, self.low - z - self.k)
+        change = z - self.mean
+        self.mean = self.memory * self.mean + (1.0 - self.memory) * z
+        self.high = np.maximum(0.0, self.high + change - self.k)
+        self.low = np.maximum(0.0, self.low - change - self.k)
         return bool(max(self.high.max(), self.low.max()) > self.threshold)
 
     def reset(self) -> None:
-        self.high[:], self.low[:] = 0.0, 0.0
+        self.high[:], self.low[:], self.mean[:] = 0.0, 0.0, 0.0
 
 
 def _whitened(innovation: np.ndarray, covariance: np.ndarray) -> np.ndarray:
@@ -131,8 +146,8 @@ def _whitened(innovation: np.ndarray, covariance: np.ndarray) -> np.ndarray:
 
 class FaultMonitor:
     """The tests of one flight (see the module docstring): the navigation filter's `gate`, and `check`
-    each reading before the filter takes it. `events` is what it found, in order; `excluded` the
-    sensors it refuses now."""
+    each reading before the filter takes it. `events` is what it found, in order; `faulty` the sensors
+    with an alarm not yet READMIT_TIME old, and `excluded` those of them it refuses whole."""
 
     def __init__(self, spec: SensorSpec, dt: float, accommodate: bool = True, rate: float = FALSE_ALARM_RATE):
         self.spec, self.dt, self.accommodate = spec, float(dt), bool(accommodate)
@@ -140,7 +155,7 @@ class FaultMonitor:
         dofs = {"compass": 1, "gps": 6}
         self.nis_thresholds = {name: nis_threshold(dofs[name], per_hour[name], rate) for name in dofs}
         self.cusum_thresholds = {name: cusum_threshold(dofs[name], per_hour[name], rate) for name in dofs}
-        self._cusums = {name: _Cusum(dofs[name], self.cusum_thresholds[name]) for name in dofs}
+        self._cusums = {name: _Cusum(dofs[name], self.cusum_thresholds[name], 3600.0 / per_hour[name]) for name in dofs}
         self._gps_timeout = GPS_TIMEOUT_FIXES / min(spec.gps_rate, 1.0 / self.dt) + spec.gps_latency
         # white noise on a channel makes exact repeats impossible: only then is a freeze a fault
         noisy = {"gyro": spec.gyro_noise > 0.0, "accel": spec.accel_noise > 0.0, "heading": spec.compass_noise > 0.0,
@@ -150,6 +165,8 @@ class FaultMonitor:
         self._previous: Reading | None = None
         self._fix_time, self._fix_seen_at = math.nan, 0.0
         self._failing: dict[str, float] = {}  # sensor: the time of its last alarm
+        self._cause: dict[str, str] = {}  # sensor: the test that excluded it
+        self.faulty: set[str] = set()
         self.excluded: set[str] = set()
         self.events: list[FaultEvent] = []
         self._last_alarm: dict[tuple[str, str], float] = {}
@@ -166,6 +183,7 @@ class FaultMonitor:
         self.nis[sensor].append((time, nis))
         if nis > self.nis_thresholds[sensor]:
             self._alarm(time, sensor, "nis", f"NIS {nis:.4g} over {self.nis_thresholds[sensor]:.4g}")
+            return not self.accommodate
         if sensor not in self.excluded and self._cusums[sensor].step(z):
             self._cusums[sensor].reset()
             self._alarm(time, sensor, "cusum", f"CUSUM over {self.cusum_thresholds[sensor]:.4g}")
@@ -175,12 +193,6 @@ class FaultMonitor:
     def check(self, reading: Reading) -> None:
         """The deterministic tests of one reading: no data, a GPS timeout, frozen channels; the sensors that may come back."""
         time = reading.time
-        for sensor in sorted(self.excluded):
-            if time - self._failing[sensor] >= READMIT_TIME - 1e-9:
-                self.excluded.discard(sensor)
-                if sensor in self._cusums:
-                    self._cusums[sensor].reset()
-                self.events.append(FaultEvent(time, sensor, "restored", f"{sensor}: no alarm for {READMIT_TIME:g} s, fused again"))
         for axis, name in enumerate(IMU_CHANNELS):
             field = reading.gyro if axis < 3 else reading.accel
             if math.isnan(field[axis % 3]):
@@ -193,6 +205,16 @@ class FaultMonitor:
             self._alarm(time, "gps", "timeout", f"no new fix for {time - self._fix_seen_at:.2f} s")
         self._check_frozen(reading)
         self._previous = reading
+        for sensor in sorted(self.faulty):
+            quiet = time - self._failing[sensor]
+            data = sensor in self.excluded and self._cause[sensor] in DATA_TESTS
+            if quiet > 1e-9 and (data or quiet >= READMIT_TIME - 1e-9):
+                self.faulty.discard(sensor)
+                self.excluded.discard(sensor)
+                if sensor in self._cusums:
+                    self._cusums[sensor].reset()
+                why = "data again" if data else f"no alarm for {READMIT_TIME:g} s"
+                self.events.append(FaultEvent(time, sensor, "restored", f"{sensor}: {why}, fused again"))
 
     def _check_frozen(self, reading: Reading) -> None:
         previous = self._previous
@@ -230,13 +252,17 @@ class FaultMonitor:
         return known
 
     def _alarm(self, time: float, sensor: str, test: str, text: str) -> None:
-        """Log an alarm (and, accommodating, exclude the sensor: logged once)."""
+        """Log an alarm; accommodating, mark the sensor faulty or, for any test but the NIS, exclude it (each logged once)."""
         self._failing[sensor] = time
         if self.accommodate:
-            if sensor in self.excluded:
-                return
-            self.excluded.add(sensor)
-            self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text}): excluded"))
+            if test != "nis" and sensor not in self.excluded:
+                self.faulty.add(sensor)
+                self.excluded.add(sensor)
+                self._cause[sensor] = test
+                self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text}): excluded"))
+            elif sensor not in self.faulty:
+                self.faulty.add(sensor)
+                self.events.append(FaultEvent(time, sensor, test, f"{sensor} faulty ({test}: {text}): its samples over it refused"))
             return
         last = self._last_alarm.get((sensor, test), -math.inf)
         if time - last >= REARM_TIME - 1e-9:
