@@ -176,11 +176,11 @@ def _fly(task):
         return fly_case(*task)
 
 
-def _replay(task) -> tuple[int, int, float]:
-    """(seed, false alarms, seconds replayed) of one fault-free replay."""
+def _replay(task) -> tuple[int, list, float]:
+    """(seed, its false alarms as (time, sensor, test), seconds replayed) of one fault-free replay."""
     truth, seed = task
     monitor = replay(truth, sensor_spec("rtk"), seed)
-    return seed, len(monitor.events), float(truth.time[-1])
+    return seed, [(event.time, event.sensor, event.test) for event in monitor.events], float(truth.time[-1])
 
 
 def run(seeds=range(1, 6), false_alarm_seeds=range(1, 901), jobs: int = 2) -> dict:
@@ -204,10 +204,11 @@ def run(seeds=range(1, 6), false_alarm_seeds=range(1, 901), jobs: int = 2) -> di
     pre_onset = sum(f.onset for f in flights)  # a crash comes after the onset
     alarms = sum(f.false_alarms for f in flights) + reference_flight.false_alarms
     replayed = sum(seconds for _, _, seconds in replays)
-    replay_alarms = sum(count for _, count, _ in replays)
+    replay_alarms = sum(len(events) for _, events, _ in replays)
     return {"flights": [dataclasses.asdict(f) for f in flights], "reference": dataclasses.asdict(reference_flight),
             "false_alarms": {"replayed_s": replayed, "replay_alarms": replay_alarms, "flown_s": pre_onset + DURATION,
-                             "flown_alarms": alarms, "replay_seeds": [seed for seed, _, _ in replays]},
+                             "flown_alarms": alarms, "replay_seeds": [seed for seed, _, _ in replays],
+                             "replay_events": [[seed, *event] for seed, events, _ in replays for event in events]},
             "wall_s": time.time() - started}
 
 
@@ -220,10 +221,18 @@ def false_alarm_line(counts: dict) -> str:
     """The block's first paragraph: the false alarms counted in the replays and the flights before their faults."""
     hours = (counts["replayed_s"] + counts["flown_s"]) / 3600.0
     alarms = counts["replay_alarms"] + counts["flown_alarms"]
-    return (f"False alarms: {alarms} in {hours:.2f} h of fault-free flight ({counts['replayed_s'] / 3600:.2f} h replayed on "
+    line = (f"False alarms: {alarms} in {hours:.2f} h of fault-free flight ({counts['replayed_s'] / 3600:.2f} h replayed on "
             f"{len(counts['replay_seeds'])} sensor seeds without the plant, {counts['flown_s'] / 3600:.2f} h flown before the "
             f"faults' onsets): {alarms / hours:.2f} per hour, at most {_rate_bound(alarms, hours):.2f} per hour (95 % upper "
             f"bound); the thresholds are set for {FALSE_ALARM_RATE:g} per hour and test.")
+    events = counts["replay_events"]
+    if events:
+        tests = collections.Counter(f"{sensor} {test}" for _, _, sensor, test in events)
+        seeds = collections.Counter(seed for seed, *_ in events)
+        worst, most = seeds.most_common(1)[0]
+        line += (f" In the replays, by test: {', '.join(f'{name} {count}' for name, count in tests.most_common())}; "
+                 f"{len(seeds)} of the {len(counts['replay_seeds'])} replays alarmed, the most {most} times (seed {worst}).")
+    return line
 
 
 def table(results: dict) -> str:
