@@ -68,6 +68,7 @@ from scipy.optimize import brentq
 from scipy.stats import chi2
 
 from mjheli.conditions.sensors import Reading, SensorSpec
+from mjheli.control.navigation import RESET
 
 FALSE_ALARM_RATE = 0.1  # per hour and test of fault-free flight
 CUSUM_SHIFT = 1.0  # the mean shift the CUSUM is designed for, in standard deviations of the innovation
@@ -77,6 +78,10 @@ FROZEN_REPEATS = 3  # equal readings in a row
 REARM_TIME = 1.0  # s between two logged alarms of one test, without accommodation
 READMIT_TIME = 1.0  # s without an alarm before a sensor excluded by a statistical test is fused again
 DATA_TESTS = ("no data", "timeout")  # a sensor these excluded is fused again with its first data
+# The GPS refused this long by a statistical test (not frozen, not missing) is taken again as it is: by then dead reckoning
+# has drifted further than its covariance says (docs/model.md 22.3) and a good fix fails the NIS test for ever. ArduPilot's
+# EKF resets its position to the GPS after the same time without airspeed (AP_NavEKF3, gpsRetryTimeNoTAS_ms = 7000).
+GPS_RETRY_TIME = 7.0  # s
 # The position loop holds a point while the filter knows its horizontal position to 1 m (1-sigma, drms):
 # a choice, ten times the RTK hold's 95th percentile in wind (the README's position table); past it the
 # helicopter holds attitude and height and drifts only as its velocity estimate does.
@@ -92,7 +97,7 @@ class FaultEvent:
 
     time: float  # s
     sensor: str  # "compass", "gps", an IMU axis of IMU_CHANNELS, or "position" (the position loop)
-    test: str  # "nis", "cusum", "no data", "timeout", "frozen"; "restored"; "position lost", "position held"
+    test: str  # "nis", "cusum", "no data", "timeout", "frozen"; "restored", "reset"; "position lost", "position held"
     text: str
     delay: float = math.nan  # s since the onset of the injected fault acting then (set by the flight loop), nan for none
 
@@ -166,6 +171,7 @@ class FaultMonitor:
         self._fix_time, self._fix_seen_at = math.nan, 0.0
         self._failing: dict[str, float] = {}  # sensor: the time of its last alarm
         self._cause: dict[str, str] = {}  # sensor: the test that excluded it
+        self._gps_refused_since = math.nan  # the first of the GPS's fixes refused in a row [s]
         self.faulty: set[str] = set()
         self.excluded: set[str] = set()
         self.events: list[FaultEvent] = []
@@ -183,11 +189,31 @@ class FaultMonitor:
         self.nis[sensor].append((time, nis))
         if nis > self.nis_thresholds[sensor]:
             self._alarm(time, sensor, "nis", f"NIS {nis:.4g} over {self.nis_thresholds[sensor]:.4g}")
-            return not self.accommodate
-        if sensor not in self.excluded and self._cusums[sensor].step(z):
+        elif sensor not in self.excluded and self._cusums[sensor].step(z):
             self._cusums[sensor].reset()
             self._alarm(time, sensor, "cusum", f"CUSUM over {self.cusum_thresholds[sensor]:.4g}")
-        return sensor not in self.excluded
+        refused = self.accommodate and (nis > self.nis_thresholds[sensor] or sensor in self.excluded)
+        if sensor == "gps":
+            return self._gps_decision(time, refused)
+        return not refused
+
+    def _gps_decision(self, time: float, refused: bool):
+        """Whether to fuse this fix, or `RESET` to it: refused by a statistical test for `GPS_RETRY_TIME`."""
+        if not refused:
+            self._gps_refused_since = math.nan
+            return True
+        if math.isnan(self._gps_refused_since):
+            self._gps_refused_since = time
+        statistical = "gps" not in self.excluded or self._cause["gps"] == "cusum"
+        if not (statistical and time - self._gps_refused_since >= GPS_RETRY_TIME - 1e-9):
+            return False
+        self.faulty.discard("gps")
+        self.excluded.discard("gps")
+        self._cusums["gps"].reset()
+        self.events.append(FaultEvent(time, "gps", "reset", f"gps refused for {time - self._gps_refused_since:.2f} s: the position "
+                                                            "and velocity reset to its fix"))
+        self._gps_refused_since = math.nan
+        return RESET
 
     # --- the readings ---
     def check(self, reading: Reading) -> None:
@@ -278,7 +304,7 @@ def faulty_sensor(channel: str) -> str:
 
 def alarms(events) -> list[FaultEvent]:
     """A flight's alarms: its `events` less the position loop's changes and the sensors' returns."""
-    return [event for event in events if event.sensor != "position" and event.test != "restored"]
+    return [event for event in events if event.sensor != "position" and event.test not in ("restored", "reset")]
 
 
 def first_detection(events, onset: float) -> FaultEvent | None:

@@ -70,6 +70,7 @@ CONSIDERED = [BIAS_X, BIAS_Y]
 # of this size per axis.
 INITIAL_ACCELERATION = 2.0  # m/s^2
 MEASUREMENT_FLOOR = 1e-6  # a white measurement noise of zero in the sensor file counts as this (m, m/s, rad)
+RESET = "reset"  # a gate's answer: take the fix's position and velocity as they are (`NavigationFilter._reset_to_fix`)
 _IDENTITY = np.eye(N_ERRORS)
 _IDENTITY.flags.writeable = False
 
@@ -165,7 +166,8 @@ class NavigationFilter:
 
     `gate(sensor, time, innovation, S)`, if given, is asked before each fusion of a new compass sample
     (sensor "compass") and of a new fix ("gps", its innovation position then velocity) at the reading's
-    time, and fuses it only if it answers True."""
+    time, and fuses it only if it answers True; for a fix it may answer `RESET`: the position and velocity
+    are then the fix's, their errors its noise, as a filter that has lost its position starts again."""
 
     def __init__(self, spec: SensorSpec, g: float, dt: float, gate=None):
         if not isinstance(spec, SensorSpec):
@@ -355,12 +357,29 @@ class NavigationFilter:
         innovation = np.r_[reading.gps_position - nominal[0:3] - nominal[16:19], reading.gps_velocity - nominal[3:6]]
         self._fix_time = float(reading.gps_fix_time)
         S = innovation_covariance(first.covariance, H, self._gps_variance)
-        if self.gate is not None and not self.gate("gps", reading.time, innovation, S):
+        decision = True if self.gate is None else self.gate("gps", reading.time, innovation, S)
+        if decision is RESET:
+            first.nominal, first.covariance = self._reset_to_fix(nominal, first.covariance, reading)
+        elif decision:
+            first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance, S)
+        else:
             return
-        first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance, S)
         for i in range(1, len(self._samples)):
             self._samples[i] = self._flown(self._samples[i - 1], self._samples[i].index, self._samples[i].reading,
                                            self._samples[i].compass_fused)
+
+    def _reset_to_fix(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading):
+        """The position and velocity taken from the fix (the position less the drift estimate), their covariance the fix's
+        noise and uncorrelated with the rest (as ArduPilot's EKF resets its position and velocity to the GPS)."""
+        reset = nominal.copy()
+        reset[0:3] = reading.gps_position - nominal[16:19]
+        reset[3:6] = reading.gps_velocity
+        covariance = covariance.copy()
+        for block in (P, V):
+            covariance[block, :] = 0.0
+            covariance[:, block] = 0.0
+        covariance[0:6, 0:6] = self._gps_variance
+        return reset, covariance
 
     @staticmethod
     def _fuse(nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray, S: np.ndarray):
