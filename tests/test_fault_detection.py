@@ -171,6 +171,17 @@ def test_a_15_s_gps_dropout_in_a_hold_does_not_crash():
 
 
 @pytest.mark.slow
+def test_a_gps_refused_for_its_retry_time_is_taken_again():
+    """A 0.3 m step on the north fix for 15 s: refused from its first fix, and the dead reckoning drifts past what its
+    covariance says (docs/model.md 22.3), so without a reset no fix would pass again. The filter resets to the GPS at
+    least GPS_RETRY_TIME after the onset, within the fault, and the hold is back within 1 m of the point 5 s after it."""
+    flight = _hold(("gps_north=bias:0.3@10:25",), accommodate=True)
+    resets = [e.time for e in flight.mission.events if e.test == "reset"]
+    assert resets and 10.0 + fault_detection.GPS_RETRY_TIME <= resets[0] < 25.0
+    assert _hold_error(flight, 30.0).max() < 1.0
+
+
+@pytest.mark.slow
 def test_a_compass_fault_crashes_without_accommodation_and_not_with_it():
     """A compass step of 2 rad turns the loop's idea of north by 115 deg: without accommodation the velocity feedback
     pushes the wrong way and the helicopter reaches the ground (at 17.9 s, measured); with it the first sample is
@@ -192,6 +203,7 @@ def test_a_stuck_gps_is_excluded_at_its_third_fix_and_restored_after_it():
     found = flight.mission.events[0]
     assert (found.sensor, found.test) == ("gps", "frozen") and 10.0 < found.time <= 10.0 + RTK.gps_latency + 2 / RTK.gps_rate
     assert np.percentile(_hold_error(flight, 10.0), 95) < 2.0
+    assert all(e.test != "reset" for e in flight.mission.events)  # a frozen receiver is never taken again as it is
     back = next(e for e in flight.mission.events if e.test == "restored")
     last_frozen = 25.0 - 1.0 / RTK.gps_rate  # the last fix delivered within the fault
     assert back.sensor == "gps" and back.time == pytest.approx(last_frozen + fault_detection.READMIT_TIME, abs=1.0 / RTK.gps_rate)

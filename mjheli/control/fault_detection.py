@@ -48,7 +48,10 @@ that the CUSUM or a deterministic test finds faulty is excluded (`excluded`), al
 refused and still tested. One excluded for missing data is fused again with its first data (a
 dropout that ends: the fix is still gated, against the covariance dead reckoning has grown); any
 other faulty sensor is restored once `READMIT_TIME` has passed without an alarm of its (a freeze
-that thaws, a bias that the grown covariance of dead reckoning no longer tells from the truth).
+that thaws, a bias that the grown covariance of dead reckoning no longer tells from the truth). A
+GPS refused by a statistical test for `GPS_RETRY_TIME` in a row is taken as it is: the filter's
+position resets to its fix (`mjheli.control.navigation.RESET`), since by then the dead
+reckoning has drifted further than its covariance says and would refuse a good fix for ever.
 With the GPS out the filter dead-reckons on the IMU and its position covariance grows; `position_known`
 says when the horizontal position's 1-sigma sqrt(P_nn + P_ee) exceeds the larger of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times
 what the receiver itself gives, sqrt(2 (noise^2 + drift^2)) of its horizontal figures (a
@@ -211,7 +214,7 @@ class FaultMonitor:
         self.excluded.discard("gps")
         self._cusums["gps"].reset()
         self.events.append(FaultEvent(time, "gps", "reset", f"gps refused for {time - self._gps_refused_since:.2f} s: the position "
-                                                            "and velocity reset to its fix"))
+                                                            "reset to its fix"))
         self._gps_refused_since = math.nan
         return RESET
 

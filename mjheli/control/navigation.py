@@ -166,8 +166,8 @@ class NavigationFilter:
 
     `gate(sensor, time, innovation, S)`, if given, is asked before each fusion of a new compass sample
     (sensor "compass") and of a new fix ("gps", its innovation position then velocity) at the reading's
-    time, and fuses it only if it answers True; for a fix it may answer `RESET`: the position and velocity
-    are then the fix's, their errors its noise, as a filter that has lost its position starts again."""
+    time, and fuses it only if it answers True; for a fix it may answer `RESET`: the position is then the
+    fix's, its error the fix's noise, as a filter that has lost its position starts again."""
 
     def __init__(self, spec: SensorSpec, g: float, dt: float, gate=None):
         if not isinstance(spec, SensorSpec):
@@ -369,16 +369,19 @@ class NavigationFilter:
                                            self._samples[i].compass_fused)
 
     def _reset_to_fix(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading):
-        """The position and velocity taken from the fix (the position less the drift estimate), their covariance the fix's
-        noise and uncorrelated with the rest (as ArduPilot's EKF resets its position and velocity to the GPS)."""
+        """The position taken from the fix (less the drift estimate), its covariance the fix's noise, as ArduPilot's EKF
+        resets its position to the GPS. The velocity stays the filter's, a faulty receiver's may be anything, but its
+        variance grows to at least the square of what the two disagree by, so that the next fixes can correct it; both
+        uncorrelated with the rest."""
         reset = nominal.copy()
         reset[0:3] = reading.gps_position - nominal[16:19]
-        reset[3:6] = reading.gps_velocity
+        disagreement = np.maximum(np.diag(covariance)[V], (reading.gps_velocity - nominal[3:6]) ** 2)
         covariance = covariance.copy()
         for block in (P, V):
             covariance[block, :] = 0.0
             covariance[:, block] = 0.0
-        covariance[0:6, 0:6] = self._gps_variance
+        covariance[P, P] = self._gps_variance[0:3, 0:3]
+        covariance[V, V] = np.diag(disagreement)
         return reset, covariance
 
     @staticmethod
