@@ -9,7 +9,8 @@ typical servos, in a 5 m/s wind from the south with Dryden turbulence from the w
 each fault of `CASES` begins at `ONSET` + 0.5 (seed - 1) s, so that the seeds meet it at different
 phases of the fixes and the gusts. A flight's figures: whether the monitor named a fault after the
 onset (detected), whether it named the faulty sensor (isolated), the delay of its first event since
-the onset, and the 95th percentile of the horizontal distance of the TRUE position from the point
+the onset (an alarm only once the fault has ended does not count), and the 95th percentile of the
+horizontal distance of the TRUE position from the point
 while the fault acts ("during") and from its end to the flight's ("after"); a flight that ends on
 the ground or diverges is a crash. Each fault is flown with accommodation and, for the faults the
 issue judges (GPS dropouts and compass faults) and a few others, without it too. The defaults are
@@ -146,22 +147,26 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
     end = min(faults[0].end, DURATION) if faults else DURATION
     label = "none" if case is None else case.label
     channel = "" if case is None else case.channel
+    crash, during, after = "", math.nan, math.nan
     try:
         flight = fly_mission(make_plant("mujoco", params), controller_for("derived", params, sensors), trim(params).state, DURATION,
                              conditions=_conditions(seed), sensors=sensors, sensor_seed=seed, waypoints=Waypoints.hold(ORIGIN),
                              faults=faults, accommodate=accommodate)
     except MjheliError as error:
-        return Flight(label, channel, seed, accommodate, onset, end, f"crash at t = {getattr(error, 'time', math.nan):.1f} s",
-                      math.nan, math.nan, math.nan, False, "", 0, ()), None
-    events = [e for e in flight.mission.events if e.sensor != "position"]
-    false_alarms = sum(e.time < onset - 1e-9 for e in events)
+        flight, crash, all_events = None, f"crash at t = {getattr(error, 'time', math.nan):.1f} s", error.fault_events
+    else:
+        all_events = flight.mission.events
+        error = path_error(flight.state[:, :3], np.zeros((1, 3)))
+        during = _percentile(error[(flight.time >= onset - 1e-9) & (flight.time < end - 1e-9)])
+        after = _percentile(error[flight.time >= end - 1e-9])
+    events = [e for e in all_events if e.sensor != "position"]
     first = first_detection(events, onset)
-    error = path_error(flight.state[:, :3], np.zeros((1, 3)))
-    during, after = error[(flight.time >= onset - 1e-9) & (flight.time < end - 1e-9)], error[flight.time >= end - 1e-9]
-    result = Flight(label, channel, seed, accommodate, onset, end, "", _percentile(during), _percentile(after),
+    if first is not None and first.time >= end - 1e-9:
+        first = None  # found only when the fault ended: not detected while it acted
+    result = Flight(label, channel, seed, accommodate, onset, end, crash, during, after,
                     math.nan if first is None else first.time - onset, first is not None and first.sensor == faulty_sensor(channel),
-                    "" if first is None else first.sensor, false_alarms,
-                    tuple(f"{e.time:.2f} s {e.text}" for e in flight.mission.events))
+                    "" if first is None else first.sensor, sum(e.time < onset - 1e-9 for e in events),
+                    tuple(f"{e.time:.2f} s {e.text}" for e in all_events))
     return result, flight if case is None else None
 
 
@@ -244,9 +249,10 @@ def table(results: dict) -> str:
     seeds = sorted({f.seed for f in flights})
     lines = [false_alarm_line(results["false_alarms"]), "",
              f"Each fault from t = {ONSET:g} s (+ 0.5 s per seed), {FAULT_LENGTH:g} s long unless marked, seeds {seeds[0]}-{seeds[-1]}, "
-             f"{DURATION:g} s holds on r50-flight.toml, rtk, W = {WIND:g} m/s with turbulence, servos. Isolated: the sensors the "
-             "first alarms named, and how often; delay: of the first alarm, median and 95th percentile over the detected; hold: "
-             "95th percentile of the true horizontal distance from the point while the fault acts / after its end, the worst seed.",
+             f"{DURATION:g} s holds on r50-flight.toml, rtk, W = {WIND:g} m/s with turbulence, servos. Detected: an alarm while the fault "
+             "acts (crashed flights too); isolated: the sensors the first alarms named, and how often; delay: of the first "
+             "alarm, median and 95th percentile over the detected; hold: 95th percentile of the true horizontal distance "
+             "from the point while the fault acts / after its end, the worst seed.",
              "", "| fault | detected | isolated as | delay median, p95 | hold, accommodated | hold, not accommodated |",
              "|---|---|---|---|---|---|"]
     for case in CASES:

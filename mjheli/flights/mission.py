@@ -59,7 +59,7 @@ from mjheli.control.interface import OBSERVATION_NAMES, checked_controller, comm
 from mjheli.control.navigation import NavigationFilter, rotation
 from mjheli.control.phases import FlightPlan, Phases, skid_height
 from mjheli.control.trim import trim
-from mjheli.errors import ConditionsWarning, GroundError, InputError
+from mjheli.errors import ConditionsWarning, GroundError, InputError, MjheliError
 from mjheli.flights.closed_loop import MEASURED
 from mjheli.flights.flight import checked_duration, steps_per_sample
 from mjheli.flights.trajectory import Mission, Trajectory
@@ -292,7 +292,8 @@ def fly_mission(
     Controller` is given the observation (OBSERVATION_NAMES) from the truth with ideal sensors and
     from the navigation filter otherwise, and its command is clipped to the limits (no waypoints).
     `faults` (`mjheli.conditions.sensor_faults.SensorFault`) act on the sensors, which must then be real;
-    `accommodate` False runs the fault tests without excluding anything."""
+    `accommodate` False runs the fault tests without excluding anything. An `MjheliError` that ends the flight carries
+    the monitor's events until then as `fault_events`."""
     n_rows = round(checked_duration(duration) / SAMPLE_TIME) + 1
     if plan is not None:
         if waypoints is not None:
@@ -343,105 +344,109 @@ def fly_mission(
     contact_points, contact_forces = (np.full((n_rows, SKID_CONTACTS, 3), np.nan) for _ in range(2))
     flown = np.array(resting, dtype=float)
     previous = start  # the state at the last sample, for the IMU's reading over the interval since
-    for row in range(n_rows):
-        state = plant.state
-        phi, theta, psi = state[EULER]
-        over_ground = skid_height(conditions.height, state[POSITION], phi, theta)
-        hub = hub_height(params.vector, conditions.height, float(state[POSITION][2]), phi, theta)
-        skids = _skid_contacts(plant, over_ground)
-        touching = bool(skids)
-        for i, contact in enumerate(skids):
-            contact_points[row, i], contact_forces[row, i] = contact.point, contact.force
-        if touching and (phases is None or phases.phase not in GROUND_PHASES):
-            speed = descent_speed(state)
-            raise GroundError(f"the {plant.name} flight reached the ground ({conditions.height:g} m below the start) at "
-                              f"t = {row * SAMPLE_TIME:.2f} s, descending at {speed:.2f} m/s, outside a take-off or a landing, "
-                              "so the flight ends there", time=row * SAMPLE_TIME, speed=speed)
-        velocity_ned = np.array(rotate(body_to_earth(phi, theta, psi), *state[VELOCITY]))
-        height = conditions.height - float(state[POSITION][2])
-        airspeed = float(np.linalg.norm(velocity_ned - conditions.wind.at(height)))  # over the steady wind there
-        air = air_at(conditions, gusts.sample(height, airspeed), float(state[POSITION][2]))
-        body = (*state[VELOCITY], *state[RATES])
-        relative = air_relative(transposed(body_to_earth(phi, theta, psi)), air, *map(float, body))
-        force = np.array(rotor_step(params, body, state[ROTOR_STATES], flown, air=relative).rotor.force) / params.m
-        # the IMU's means over the sample just flown (none before the first: its instant)
-        mean_rates, mean_force = (state[RATES], force) if row == 0 else imu_means(previous, state, params.g, SAMPLE_TIME)
-        previous = state
-        carried = np.r_[reader.gyro_bias, reader.accel_bias, reader.gps_drift, reader.compass_drift]
-        reading = injector.apply(reader.read(row * SAMPLE_TIME, state[POSITION], velocity_ned, state[EULER], state[RATES], force,
-                                             mean_rates, mean_force))
-        if not sensors.ideal:
-            monitor.check(reading)
-            reading = _imu_known(reading, monitor, last_valid, navigation, controller, params.g)
-        if sensors.ideal:
-            measurement, attitude, position = state[MEASURED], (phi, theta, psi), reading.gps_position
-            observation = state[: len(OBSERVATION_NAMES)].copy()
-            navigated = covariance = None  # no filter runs
-        else:
-            navigation.update(reading)
-            attitude, position = navigation.euler, navigation.position
-            measurement = np.r_[navigation.velocity_body(), navigation.rates, attitude[2]]
-            observation = np.r_[position, navigation.velocity_body(), attitude, navigation.rates]
-            navigated, covariance = navigation.nominal, navigation.covariance
-        fed = measurement.copy()
-        asked, target, feedforward, reference, collective = np.zeros(3), np.full(3, np.nan), None, None, None
-        if phases is not None:
-            known_velocity = velocity_ned if sensors.ideal else navigation.velocity
-            guide = phases.guide(row * SAMPLE_TIME, position, known_velocity, attitude, touching, float(flown_last[U_COL]))
-            reference, asked, collective = guide.reference, guide.asked, guide.collective
-            phase_names.append(guide.phase)
-        elif guidance is not None:
-            reference = guidance.reference(row * SAMPLE_TIME)
-            if sensors.ideal or monitor.position_known(row * SAMPLE_TIME, covariance):
-                asked = guidance.velocity(reference, position)
-        if scheduled:
-            speed, climb = operating_flight(asked, psi if reference is None else reference.heading)
-            if not climbs[0] <= climb <= climbs[1] and not held_climb:
-                held_climb = True
-                warnings.warn(f"the path asks a climb of {climb:.3g} m/s at t = {row * SAMPLE_TIME:.2f} s, beyond the scheduled "
-                              f"design's trims ({climbs[0]:g} to {climbs[1]:g} m/s): it flies the nearest", ConditionsWarning,
-                              stacklevel=2)
-            controller.operate_at(speed, min(max(climb, climbs[0]), climbs[1]))
-        if reference is not None:
-            target = reference.position
-            fed[:3] -= _to_body(*attitude, asked)
-            if scheduled:  # its operating velocity is the asked one: the error is its deviation
-                fed[:3] += _operating_velocity(controller)
-            fed[6] = _wrapped(fed[6] - reference.heading)
-            feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
-                                _to_body(*attitude, reference.jerk), reference.heading_acceleration]
-        if collective is not None:  # on the ground: the phases' collective, the cyclic as last flown (mjheli.control.phases)
-            controller.reset()
-            command = flown_last.copy()
-            command[U_COL] = collective
-            command[U_PED] = yaw_balanced_pedal(params, command, state, hub, limits)
-            held, estimate = command, controller.estimate
-        elif builtin:
-            command = controller.command(fed, feedforward)
-            held, estimate = controller.saturate(command), controller.estimate
-        else:
-            command = command_of(controller, row * SAMPLE_TIME, observation)
-            held, estimate = np.clip(command, limits[:, 0], limits[:, 1]), np.zeros(0)
-        for name, value in (("state", state), ("commanded", command), ("applied", held), ("estimate", estimate),
-                            ("measurement", measurement), ("air", air), ("gps_position", reading.gps_position),
-                            ("gps_velocity", reading.gps_velocity), ("gyro", reading.gyro), ("accel", reading.accel),
-                            ("heading", reading.heading), ("asked", asked), ("target", target), ("servo", flown),
-                            ("navigation", navigated), ("navigation_covariance", covariance), ("sensor_errors", carried),
-                            ("height_over_ground", over_ground), ("skid_force", sum(c.normal_force for c in skids)),
-                            ("ground_effect", 1.0 / ground_effect(params.vector, hub))):
-            if value is not None:
-                rows[name].append(np.array(value, dtype=float))
-        flown_last = held
-        if row == n_rows - 1:
-            break
-        plant.set_wind(air)
-        if servos is None:
-            plant.step(held, n=n_steps)
-            flown = held
-        else:
-            for _ in range(n_steps):
-                flown = servos.advance(held, plant.timestep)
-                plant.step(flown, n=1)
+    try:
+        for row in range(n_rows):
+            state = plant.state
+            phi, theta, psi = state[EULER]
+            over_ground = skid_height(conditions.height, state[POSITION], phi, theta)
+            hub = hub_height(params.vector, conditions.height, float(state[POSITION][2]), phi, theta)
+            skids = _skid_contacts(plant, over_ground)
+            touching = bool(skids)
+            for i, contact in enumerate(skids):
+                contact_points[row, i], contact_forces[row, i] = contact.point, contact.force
+            if touching and (phases is None or phases.phase not in GROUND_PHASES):
+                speed = descent_speed(state)
+                raise GroundError(f"the {plant.name} flight reached the ground ({conditions.height:g} m below the start) at "
+                                  f"t = {row * SAMPLE_TIME:.2f} s, descending at {speed:.2f} m/s, outside a take-off or a landing, "
+                                  "so the flight ends there", time=row * SAMPLE_TIME, speed=speed)
+            velocity_ned = np.array(rotate(body_to_earth(phi, theta, psi), *state[VELOCITY]))
+            height = conditions.height - float(state[POSITION][2])
+            airspeed = float(np.linalg.norm(velocity_ned - conditions.wind.at(height)))  # over the steady wind there
+            air = air_at(conditions, gusts.sample(height, airspeed), float(state[POSITION][2]))
+            body = (*state[VELOCITY], *state[RATES])
+            relative = air_relative(transposed(body_to_earth(phi, theta, psi)), air, *map(float, body))
+            force = np.array(rotor_step(params, body, state[ROTOR_STATES], flown, air=relative).rotor.force) / params.m
+            # the IMU's means over the sample just flown (none before the first: its instant)
+            mean_rates, mean_force = (state[RATES], force) if row == 0 else imu_means(previous, state, params.g, SAMPLE_TIME)
+            previous = state
+            carried = np.r_[reader.gyro_bias, reader.accel_bias, reader.gps_drift, reader.compass_drift]
+            reading = injector.apply(reader.read(row * SAMPLE_TIME, state[POSITION], velocity_ned, state[EULER], state[RATES], force,
+                                                 mean_rates, mean_force))
+            if not sensors.ideal:
+                monitor.check(reading)
+                reading = _imu_known(reading, monitor, last_valid, navigation, controller, params.g)
+            if sensors.ideal:
+                measurement, attitude, position = state[MEASURED], (phi, theta, psi), reading.gps_position
+                observation = state[: len(OBSERVATION_NAMES)].copy()
+                navigated = covariance = None  # no filter runs
+            else:
+                navigation.update(reading)
+                attitude, position = navigation.euler, navigation.position
+                measurement = np.r_[navigation.velocity_body(), navigation.rates, attitude[2]]
+                observation = np.r_[position, navigation.velocity_body(), attitude, navigation.rates]
+                navigated, covariance = navigation.nominal, navigation.covariance
+            fed = measurement.copy()
+            asked, target, feedforward, reference, collective = np.zeros(3), np.full(3, np.nan), None, None, None
+            if phases is not None:
+                known_velocity = velocity_ned if sensors.ideal else navigation.velocity
+                guide = phases.guide(row * SAMPLE_TIME, position, known_velocity, attitude, touching, float(flown_last[U_COL]))
+                reference, asked, collective = guide.reference, guide.asked, guide.collective
+                phase_names.append(guide.phase)
+            elif guidance is not None:
+                reference = guidance.reference(row * SAMPLE_TIME)
+                if sensors.ideal or monitor.position_known(row * SAMPLE_TIME, covariance):
+                    asked = guidance.velocity(reference, position)
+            if scheduled:
+                speed, climb = operating_flight(asked, psi if reference is None else reference.heading)
+                if not climbs[0] <= climb <= climbs[1] and not held_climb:
+                    held_climb = True
+                    warnings.warn(f"the path asks a climb of {climb:.3g} m/s at t = {row * SAMPLE_TIME:.2f} s, beyond the scheduled "
+                                  f"design's trims ({climbs[0]:g} to {climbs[1]:g} m/s): it flies the nearest", ConditionsWarning,
+                                  stacklevel=2)
+                controller.operate_at(speed, min(max(climb, climbs[0]), climbs[1]))
+            if reference is not None:
+                target = reference.position
+                fed[:3] -= _to_body(*attitude, asked)
+                if scheduled:  # its operating velocity is the asked one: the error is its deviation
+                    fed[:3] += _operating_velocity(controller)
+                fed[6] = _wrapped(fed[6] - reference.heading)
+                feedforward = np.r_[_to_body(*attitude, reference.acceleration), reference.heading_rate,
+                                    _to_body(*attitude, reference.jerk), reference.heading_acceleration]
+            if collective is not None:  # on the ground: the phases' collective, the cyclic as last flown (mjheli.control.phases)
+                controller.reset()
+                command = flown_last.copy()
+                command[U_COL] = collective
+                command[U_PED] = yaw_balanced_pedal(params, command, state, hub, limits)
+                held, estimate = command, controller.estimate
+            elif builtin:
+                command = controller.command(fed, feedforward)
+                held, estimate = controller.saturate(command), controller.estimate
+            else:
+                command = command_of(controller, row * SAMPLE_TIME, observation)
+                held, estimate = np.clip(command, limits[:, 0], limits[:, 1]), np.zeros(0)
+            for name, value in (("state", state), ("commanded", command), ("applied", held), ("estimate", estimate),
+                                ("measurement", measurement), ("air", air), ("gps_position", reading.gps_position),
+                                ("gps_velocity", reading.gps_velocity), ("gyro", reading.gyro), ("accel", reading.accel),
+                                ("heading", reading.heading), ("asked", asked), ("target", target), ("servo", flown),
+                                ("navigation", navigated), ("navigation_covariance", covariance), ("sensor_errors", carried),
+                                ("height_over_ground", over_ground), ("skid_force", sum(c.normal_force for c in skids)),
+                                ("ground_effect", 1.0 / ground_effect(params.vector, hub))):
+                if value is not None:
+                    rows[name].append(np.array(value, dtype=float))
+            flown_last = held
+            if row == n_rows - 1:
+                break
+            plant.set_wind(air)
+            if servos is None:
+                plant.step(held, n=n_steps)
+                flown = held
+            else:
+                for _ in range(n_steps):
+                    flown = servos.advance(held, plant.timestep)
+                    plant.step(flown, n=1)
+    except MjheliError as error:  # what the monitor found before the flight ended, for its record
+        error.fault_events = _with_delays(monitor.events, faults)
+        raise
     arrays = {name: np.array(values) for name, values in rows.items()}
     mission = Mission(
         air=arrays["air"].reshape(n_rows, WIND_SIZE), gps_position=arrays["gps_position"], gps_velocity=arrays["gps_velocity"],
