@@ -186,8 +186,10 @@ def test_a_compass_fault_crashes_without_accommodation_and_not_with_it():
     """A compass step of 2 rad turns the loop's idea of north by 115 deg: without accommodation the velocity feedback
     pushes the wrong way and the helicopter reaches the ground (at 17.9 s, measured); with it the first sample is
     refused (NIS 6e4) and the hold is that of the fault-free flight (95th percentile 0.08 m)."""
-    with pytest.raises(GroundError):
+    with pytest.raises(GroundError) as crash:
         _hold(("compass=bias:2@10",), accommodate=False, duration=25.0)
+    found = crash.value.fault_events[0]  # what the monitor said before the end
+    assert (found.sensor, found.test) == ("compass", "nis") and found.delay == pytest.approx(0.0, abs=1e-9)
     flight = _hold(("compass=bias:2@10",), accommodate=True, duration=25.0)
     assert flight.mission.events[0].delay == pytest.approx(0.0, abs=1e-9)
     assert np.percentile(_hold_error(flight, 10.0), 95) < 0.3
