@@ -234,6 +234,17 @@ def seed_range(text: str) -> range:
     return seeds
 
 
+def job_count(text: str) -> int:
+    """A number of processes for argparse, as the scripts take it: a whole number from 1 to 64."""
+    try:
+        jobs = int(text)
+    except ValueError:
+        jobs = 0
+    if not 1 <= jobs <= 64:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes from 1 to 64, got {text!r}")
+    return jobs
+
+
 def _mission_path(text: str) -> Path:
     """A mission file's path for argparse: not empty (Path("") would name the current directory)."""
     if not text:

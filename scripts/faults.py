@@ -10,10 +10,10 @@ each fault of `CASES` begins at `ONSET` + 0.5 (seed - 1) s, so that the seeds me
 phases of the fixes and the gusts. A flight's figures: whether the monitor named a fault after the
 onset (detected), whether it named the faulty sensor (isolated), the delay of its first event since
 the onset (an alarm only once the fault has ended does not count), and the 95th percentile of the
-horizontal distance of the TRUE position from the point
-while the fault acts ("during") and from its end to the flight's ("after"); a flight that ends on
-the ground or diverges is a crash. Each fault is flown with accommodation and, for the faults the
-issue judges (GPS dropouts and compass faults) and a few others, without it too. The defaults are
+horizontal distance of the TRUE position from the point while the fault acts ("during") and from
+its end to the flight's ("after"); a flight that ends on the ground or diverges is a crash. Each
+fault is flown with accommodation and, for the faults the issue judges (GPS dropouts and compass
+faults) and a few others, without it too. The defaults are
 the README's table: 5 seeds and 10 flight-hours of false-alarm replays, about an hour on 2 cores.
 
 The false-alarm rate is measured by replaying the sensors, the filter and the monitor without the
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
-from mjheli.cli import seed_range
+from mjheli.cli import job_count, seed_range
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensor_faults import SensorFault
 from mjheli.conditions.sensors import sensor_spec
@@ -153,7 +153,7 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
                              conditions=_conditions(seed), sensors=sensors, sensor_seed=seed, waypoints=Waypoints.hold(ORIGIN),
                              faults=faults, accommodate=accommodate)
     except MjheliError as error:
-        flight, crash, all_events = None, f"crash at t = {getattr(error, 'time', math.nan):.1f} s", error.fault_events
+        flight, crash, all_events = None, f"crash at t = {getattr(error, 'time', math.nan):.1f} s", getattr(error, "fault_events", ())
     else:
         all_events = flight.mission.events
         error = path_error(flight.state[:, :3], np.zeros((1, 3)))
@@ -282,19 +282,29 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", type=seed_range, default=range(1, 6), help="seeds of the fault flights, FIRST-LAST (default 1-5)")
     parser.add_argument("--false-alarm-seeds", type=seed_range, default=range(1, 901),
                         help="sensor seeds of the fault-free replays, FIRST-LAST (default 1-900: 10 flight-hours)")
-    parser.add_argument("--jobs", type=int, default=2, choices=range(1, 65), metavar="N", help="processes (default 2)")
+    parser.add_argument("--jobs", type=job_count, default=2, help="processes (default 2)")
     parser.add_argument("--json", type=Path, default=Path("faults.json"), help="where to write the results (default faults.json)")
     parser.add_argument("--readme", type=Path, default=None, help="write the table into this README's faults block")
     parser.add_argument("--false-alarms-only", action="store_true", help="fly no faults: the fault-free flight and the replays alone")
     parser.add_argument("--results", type=Path, default=None, help="fly nothing: the table of this earlier run's JSON")
     args = parser.parse_args(argv)
-    if args.readme is not None and (START not in args.readme.read_text() or END not in args.readme.read_text()):
-        parser.error(f"{args.readme} has no {START} ... {END} block")
+    if args.readme is not None:
+        try:
+            text = args.readme.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            parser.error(f"cannot read the README {args.readme}: {error}")
+        if START not in text or END not in text:
+            parser.error(f"{args.readme} has no {START} ... {END} block")
+    if args.results is None and not args.json.parent.is_dir():
+        parser.error(f"cannot write the results to {args.json}: no folder {args.json.parent}")
     if args.results is not None:
         try:
             results = json.loads(args.results.read_text())
+            block = table(results)
         except (OSError, ValueError) as error:
             parser.error(f"cannot read the results {args.results}: {error}")
+        except (KeyError, TypeError, AttributeError) as error:  # another program's JSON, or an older faults.py's
+            parser.error(f"{args.results} is not a result of this faults.py ({type(error).__name__}: {error}): fly it again")
     else:
         try:
             results = run(range(0) if args.false_alarms_only else args.seeds, args.false_alarm_seeds, args.jobs)
@@ -302,7 +312,7 @@ def main(argv=None) -> None:
             print("faults.py: interrupted; nothing written", file=sys.stderr)
             raise SystemExit(130) from None
         args.json.write_text(json.dumps(results, indent=1))
-    block = table(results)
+        block = table(results)
     print(block)
     if args.readme is not None:
         text = args.readme.read_text()
@@ -311,6 +321,7 @@ def main(argv=None) -> None:
             rest = body.strip().partition("\n\n")[2]
             block = f"{block}\n\n{rest}" if rest else block
         args.readme.write_text(f"{head}\n{block}\n{tail}")
+
 
 if __name__ == "__main__":
     main()

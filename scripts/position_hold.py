@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mjheli.cli import duration_argument, figure_argument, seed_range
+from mjheli.cli import duration_argument, figure_argument, job_count, seed_range
 from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, Wind
 from mjheli.conditions.sensors import sensor_spec
 from mjheli.control.guidance import Waypoints, path_error
@@ -151,24 +151,13 @@ def figure(flights: list[Flight], path: str | Path) -> Path:
     return path
 
 
-
-def _jobs(text: str) -> int:
-    try:
-        jobs = int(text)
-    except ValueError:
-        jobs = 0
-    if not 1 <= jobs <= 64:
-        raise argparse.ArgumentTypeError(f"expected a whole number of processes from 1 to 64, got {text!r}")
-    return jobs
-
-
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=seed_range, default=range(1, 6), help="seeds, FIRST-LAST (default 1-5)")
     parser.add_argument("--duration", type=duration_argument, default=60.0, help="seconds per flight (default 60)")
     parser.add_argument("--plant", choices=tuple(PLANTS), default="mujoco",
                         help="the plant flown (default mujoco; reference for the cross-check)")
-    parser.add_argument("--jobs", type=_jobs, default=2, help="processes (default 2)")
+    parser.add_argument("--jobs", type=job_count, default=2, help="processes (default 2)")
     parser.add_argument("--figure", type=figure_argument, default=None, help="draw the flown 8 m/s squares there")
     args = parser.parse_args(argv)
     try:

@@ -52,11 +52,12 @@ that thaws, a bias that the grown covariance of dead reckoning no longer tells f
 GPS refused by a statistical test for `GPS_RETRY_TIME` in a row is taken as it is: the filter's
 position resets to its fix (`mjheli.control.navigation.RESET`), since by then the dead
 reckoning has drifted further than its covariance says and would refuse a good fix for ever.
-With the GPS out the filter dead-reckons on the IMU and its position covariance grows; `position_known`
-says when the horizontal position's 1-sigma sqrt(P_nn + P_ee) exceeds the larger of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times
-what the receiver itself gives, sqrt(2 (noise^2 + drift^2)) of its horizontal figures (a
-standalone GPS's 1.8 m is its normal, not a fault), and the loop then stops holding position (it
-holds attitude and height: no velocity asked, no position fed back). Without accommodation the
+With the GPS out the filter dead-reckons on the IMU and its position covariance grows;
+`position_known` says when the horizontal position's 1-sigma sqrt(P_nn + P_ee) exceeds the larger
+of `POSITION_SIGMA_LIMIT` and `POSITION_SIGMA_FACTOR` times what the receiver itself gives,
+sqrt(2 (noise^2 + drift^2)) of its horizontal figures (a standalone GPS's 1.8 m is its normal, not
+a fault), and the loop then stops holding position (it holds attitude and height: no velocity
+asked, no position fed back). Without accommodation the
 tests run and log the same way (every alarm at least `REARM_TIME` after the last of its test),
 and nothing is excluded.
 """
@@ -190,25 +191,27 @@ class FaultMonitor:
         z = _whitened(innovation, covariance)
         nis = float(z @ z)
         self.nis[sensor].append((time, nis))
-        if nis > self.nis_thresholds[sensor]:
+        over = nis > self.nis_thresholds[sensor]
+        if over:
             self._alarm(time, sensor, "nis", f"NIS {nis:.4g} over {self.nis_thresholds[sensor]:.4g}")
         elif sensor not in self.excluded and self._cusums[sensor].step(z):
             self._cusums[sensor].reset()
             self._alarm(time, sensor, "cusum", f"CUSUM over {self.cusum_thresholds[sensor]:.4g}")
-        refused = self.accommodate and (nis > self.nis_thresholds[sensor] or sensor in self.excluded)
+        refused = self.accommodate and (over or sensor in self.excluded)
         if sensor == "gps":
             return self._gps_decision(time, refused)
         return not refused
 
     def _gps_decision(self, time: float, refused: bool):
-        """Whether to fuse this fix, or `RESET` to it: refused by a statistical test for `GPS_RETRY_TIME`."""
-        if not refused:
+        """Whether to fuse this fix, or `RESET` to it: refused by a statistical test for `GPS_RETRY_TIME` in a row (a
+        refusal for frozen data begins the count again: such data is never taken)."""
+        statistical = "gps" not in self.excluded or self._cause["gps"] == "cusum"
+        if not (refused and statistical):
             self._gps_refused_since = math.nan
-            return True
+            return not refused
         if math.isnan(self._gps_refused_since):
             self._gps_refused_since = time
-        statistical = "gps" not in self.excluded or self._cause["gps"] == "cusum"
-        if not (statistical and time - self._gps_refused_since >= GPS_RETRY_TIME - 1e-9):
+        if time - self._gps_refused_since < GPS_RETRY_TIME - 1e-9:
             return False
         self.faulty.discard("gps")
         self.excluded.discard("gps")

@@ -70,7 +70,7 @@ CONSIDERED = [BIAS_X, BIAS_Y]
 # of this size per axis.
 INITIAL_ACCELERATION = 2.0  # m/s^2
 MEASUREMENT_FLOOR = 1e-6  # a white measurement noise of zero in the sensor file counts as this (m, m/s, rad)
-RESET = "reset"  # a gate's answer: take the fix's position and velocity as they are (`NavigationFilter._reset_to_fix`)
+RESET = "reset"  # a gate's answer: take the fix's position as it is (`NavigationFilter._reset_to_fix`)
 _IDENTITY = np.eye(N_ERRORS)
 _IDENTITY.flags.writeable = False
 

@@ -268,7 +268,6 @@ def _imu_known(reading: Reading, monitor: FaultMonitor, last_valid: dict, naviga
     return dataclasses.replace(reading, **{name: read_only(values) for name, values in fields.items()})
 
 
-
 def _with_delays(events: list[FaultEvent], faults) -> tuple[FaultEvent, ...]:
     """Each event with its delay since the onset of the latest fault begun by then (nan before any: a false alarm)."""
     timed = []
