@@ -81,21 +81,15 @@ def _cusum_alarms(monitor: FaultMonitor, z: np.ndarray) -> list[float]:
     return [e.time for e in monitor.events if e.test == "cusum"]
 
 
-def test_the_cusum_takes_off_a_slow_wander_and_still_finds_a_step(monkeypatch):
-    """A slow wander on white innovations, as the consider states leave in the GPS's (module docstring): 0.35 sigma with
-    a 200 s period, so 10 s means vary about 7 times as much as white noise's (measured up to 7.6 on the GPS's). The CUSUM
-    less its CUSUM_MEMORY mean raises nothing in 20 minutes, where Page's plain one (an infinite memory) alarms (13
-    times); a 2-sigma step on one axis is still found within 3 s (expected 0.9 s, Siegmund)."""
+def test_the_cusum_finds_a_two_sigma_step_within_its_expected_delay():
+    """Page's CUSUM at the GPS's threshold: 20 minutes of white innovations raise nothing, and a 2-sigma step on one
+    axis is found within 3 s (Siegmund's expected delay: 0.95 s)."""
     rng = np.random.default_rng(3)
-    t = np.arange(12000) / RTK.gps_rate
-    wander = rng.standard_normal((12000, 6)) + 0.35 * np.sin(2.0 * math.pi * t / 200.0)[:, None]
-    assert _cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), wander) == []
+    assert _cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), rng.standard_normal((12000, 6))) == []
     step = rng.standard_normal((1000, 6))
     step[600:, 2] += 2.0
     alarms = _cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), step)
     assert len(alarms) >= 1 and 60.0 <= alarms[0] <= 63.0
-    monkeypatch.setattr(fault_detection, "CUSUM_MEMORY", math.inf)
-    assert len(_cusum_alarms(FaultMonitor(RTK, DT, accommodate=False), wander)) > 0
 
 
 def test_the_innovations_are_chi_square_on_fault_free_data():

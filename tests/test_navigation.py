@@ -11,10 +11,9 @@ biases, keep a flight's samples correlated for tens of seconds), and their mean 
 seeds, divided by 19, lies in [0.8, 1.25].
 
 Measured (reference plant, models/r50-flight.toml, 8 m/s wind with its turbulence, servos): rtk, 5
-seeds of 10 s (the default run): 93.3 %, 0.86; rtk, 3 seeds of 60 s: 99.5 %, 0.98. Before the
-flight model took its rotor torque from the power (docs/model.md 20): 5 seeds of 6 s 94.8 %, 0.87
-(now 89.2 %: the start's transient weighs more in so short a flight), 3 of 60 s 99.5 %, 0.98;
-standalone, 3 seeds of 60 s: 100 %, 1.05.
+seeds of 10 s (the default run): 100 %, 0.98; rtk, 3 seeds of 60 s: 99.2 %, 1.06; standalone, 3 seeds
+of 60 s: 99.2 %, 0.98. With the horizontal accelerometer biases as consider states (their update
+dropped, not handed to the tilt): 93.3 %, 0.86; 99.5 %, 0.98; 100 %, 1.05.
 """
 
 from __future__ import annotations
@@ -31,9 +30,11 @@ from mjheli.conditions.flight_conditions import Conditions, Servos, Turbulence, 
 from mjheli.conditions.sensors import Reading, Sensors, SensorSpec, sensor_spec
 from mjheli.control import navigation
 from mjheli.control.controller import SAMPLE_TIME
+from mjheli.control.fault_detection import _whitened
 from mjheli.control.guidance import Waypoints
 from mjheli.control.navigation import N_ERRORS, NavigationFilter, rotation
 from mjheli.errors import InputError
+from mjheli.flights.fault_replay import RecordedTruth
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.frames import body_to_earth
 from mjheli.physics.params import MODEL_DIR, load_params
@@ -139,6 +140,41 @@ def test_the_covariance_describes_the_errors_in_short_gusty_holds():
     assert share >= 0.90 and 0.8 <= ratio <= 1.25, (share, ratio)
 
 
+def gps_whitened(truth, spec: SensorSpec, seed: int) -> np.ndarray:
+    """The whitened innovations of every GPS fix of a filter on the sensors of `seed` reading `truth`, all fused."""
+    whitened = []
+
+    def fuse_all(sensor, time, innovation, S):
+        if sensor == "gps":
+            whitened.append(_whitened(innovation, S))
+        return True
+
+    sensors, navigation = Sensors(spec, seed=seed, dt=DT), NavigationFilter(spec, truth.g, DT, gate=fuse_all)
+    for k in range(len(truth.time)):
+        navigation.update(sensors.read(k * DT, truth.position[k], truth.velocity[k], truth.euler[k], truth.rates[k],
+                                       truth.mean_force[k], truth.mean_rates[k], truth.mean_force[k]))
+    return np.array(whitened)
+
+
+def test_the_gps_innovations_are_white_over_ten_seconds():
+    """The fault monitor's CUSUM needs innovations white over many fixes (mjheli.control.fault_detection). Eight sensor
+    seeds replayed over a 60 s hold in 5 m/s wind with turbulence (reference plant, rtk): the whitened GPS innovations'
+    means over 10 s (100 fixes, 32 of them per component, after the first 10 s) vary as white noise's, the mean square
+    of these means times 100 below the chi-square(32) / 32 quantile that six white components all pass 99.99 % of the
+    time (2.39). Measured: 1.01, 1.53, 0.99, 0.94, 0.85, 0.79 (north, east, down, then velocity). Dropping the update
+    the horizontal accelerometer biases cannot take, instead of handing it to the tilt, gave 1.34, 5.33, 1.12, 1.05,
+    1.45, 0.84."""
+    spec = sensor_spec("rtk")
+    conditions = Conditions(wind=Wind(5.0, 0.0, 0.0), turbulence=Turbulence(seed=1), servos=Servos())
+    flight = fly_mission(ReferenceModel(PARAMS), controller_for("derived", PARAMS, spec), HOVER.state, 60.0,
+                         conditions=conditions, sensors=spec, sensor_seed=1, waypoints=Waypoints.hold((0.0, 0.0, 0.0)))
+    truth = RecordedTruth(flight, PARAMS.g)
+    means = [gps_whitened(truth, spec, seed)[100:500].reshape(4, 100, 6).mean(axis=1) for seed in range(1, 9)]
+    ratios = 100.0 * np.mean(np.concatenate(means) ** 2, axis=0)
+    limit = stats.chi2.isf(1e-4 / 6, 32) / 32
+    assert np.all(ratios < limit), (ratios.round(2), limit)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", ["rtk", "standalone"])
 def test_the_covariance_describes_the_errors_in_a_minute_of_gusty_hold(preset):
@@ -147,21 +183,25 @@ def test_the_covariance_describes_the_errors_in_a_minute_of_gusty_hold(preset):
     assert share >= 0.90 and 0.8 <= ratio <= 1.25, (share, ratio)
 
 
-def test_at_rest_the_horizontal_accelerometer_bias_is_considered_not_learned():
-    """At rest the velocity tells g tilt + b_a in x and y, never the two apart: over 30 s the filter leaves
-    its estimate of b_ax, b_ay at 0 and their variance at the prior grown by the bias walk (consider
-    states), and it still
-    learns the vertical bias, which gravity makes observable (its 1-sigma falls by half at least)."""
+def test_at_rest_the_accelerometer_bias_is_learned_along_gravity_only():
+    """At rest the velocity tells g tilt + b_a across gravity, never the two apart: over 30 s the filter's
+    bias estimate gains nothing across gravity's direction a (under 1 % of the bias's 1-sigma, the share a's
+    own estimate moving by its tilt lets through), its variance across a stays the prior grown by the bias
+    walk, and it still learns the bias along a, which gravity makes observable (its 1-sigma falls by half at
+    least)."""
     spec = sensor_spec("rtk")
     sensors, navigation = Sensors(spec, seed=5), NavigationFilter(spec, G, DT)
     level = np.array(body_to_earth(0.05, -0.03, 0.3)).reshape(3, 3)
     for k in range(round(30.0 / DT) + 1):
         navigation.update(sensors.read(k * DT, [0.0, 0.0, -10.0], [0.0, 0.0, 0.0], [0.05, -0.03, 0.3], [0.0, 0.0, 0.0],
                                        level.T @ np.array([0.0, 0.0, -G])))
-    assert np.array_equal(navigation.accel_bias[:2], [0.0, 0.0])
-    np.testing.assert_allclose(np.diag(navigation.covariance)[12:14], spec.accel_bias**2 + spec.accel_bias_walk**2 * 30.0,
-                               rtol=1e-9)
-    assert math.sqrt(navigation.covariance[14, 14]) < 0.5 * spec.accel_bias
+    along = rotation(navigation.quaternion)[2]
+    bias, covariance = navigation.accel_bias, navigation.covariance[12:15, 12:15]
+    assert np.linalg.norm(np.cross(along, bias)) < 0.01 * spec.accel_bias
+    across = np.linalg.svd(along[None, :])[2][1:]  # two unit vectors normal to a
+    np.testing.assert_allclose(np.diag(across @ covariance @ across.T), spec.accel_bias**2 + spec.accel_bias_walk**2 * 30.0,
+                               rtol=1e-4)
+    assert math.sqrt(along @ covariance @ along) < 0.5 * spec.accel_bias
 
 
 def test_the_imu_means_of_a_steady_turn_are_its_rate_and_specific_force():

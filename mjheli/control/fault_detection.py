@@ -13,14 +13,11 @@ reading for data that is not there or cannot be real. The tests, per sensor:
   (a step, a spike, a burst of noise);
 - "cusum": Page's two-sided CUSUM (E. S. Page, "Continuous inspection schemes", Biometrika 41, 1954)
   on each component of the whitened innovation z = L^-1 nu (S = L L'), N(0, 1) for a consistent
-  filter, less its own slow mean m: y = z - m, g+ = max(0, g+ + y - k), g- = max(0, g- - y - k) with
-  k = `CUSUM_SHIFT` / 2, alarming at g > h (a drift, a small bias the filter's drift states begin to
-  take up); m is the exponential mean of the earlier z with time constant `CUSUM_MEMORY`. The
-  whitened innovations are white from one fix to the next but not over minutes: the horizontal
-  accelerometer biases, consider states (`mjheli.control.navigation`), leave a wander in the GPS's,
-  whose 10 s means vary up to 8 times as much as white noise's (none without the biases; docs/model.md
-  section 22). A plain CUSUM sums that wander into alarms; less m, the test keeps what changed within
-  the last `CUSUM_MEMORY` s, and a 1-sigma step is still found (its median delay grows by a tenth);
+  filter: g+ = max(0, g+ + z - k), g- = max(0, g- - z - k) with k = `CUSUM_SHIFT` / 2, alarming at g > h
+  (a drift, a small bias the filter's drift states begin to take up). The CUSUM needs innovations white
+  over minutes, not only from one fix to the next: the navigation filter hands the tilt the update its
+  horizontal accelerometer biases cannot take (`mjheli.control.navigation`), without which the GPS's
+  whitened innovations wandered and a CUSUM summed the wander into alarms (docs/model.md section 22);
 - "no data": a NaN reading (an IMU axis or the compass); "timeout": no new GPS fix for
   `GPS_TIMEOUT_FIXES` fix periods past its latency; "frozen": `FROZEN_REPEATS` equal readings in a
   row of a channel with white noise, which a real one never repeats exactly.
@@ -76,7 +73,6 @@ from mjheli.control.navigation import RESET
 
 FALSE_ALARM_RATE = 0.1  # per hour and test of fault-free flight
 CUSUM_SHIFT = 1.0  # the mean shift the CUSUM is designed for, in standard deviations of the innovation
-CUSUM_MEMORY = 20.0  # s, the time constant of the slow mean the CUSUM takes off (docs/model.md section 22)
 GPS_TIMEOUT_FIXES = 5  # fix periods without a new fix
 FROZEN_REPEATS = 3  # equal readings in a row
 REARM_TIME = 1.0  # s between two logged alarms of one test, without accommodation
@@ -127,22 +123,19 @@ def cusum_threshold(dof: int, per_hour: float, rate: float = FALSE_ALARM_RATE, s
 
 
 class _Cusum:
-    """Page's two-sided CUSUM on each component of a whitened innovation less its slow mean, one step per `period` s."""
+    """Page's two-sided CUSUM on each component of a whitened innovation."""
 
-    def __init__(self, dof: int, threshold: float, period: float):
+    def __init__(self, dof: int, threshold: float):
         self.threshold, self.k = threshold, 0.5 * CUSUM_SHIFT
-        self.memory = math.exp(-period / CUSUM_MEMORY)
-        self.high, self.low, self.mean = np.zeros(dof), np.zeros(dof), np.zeros(dof)
+        self.high, self.low = np.zeros(dof), np.zeros(dof)
 
     def step(self, z: np.ndarray) -> bool:
-        change = z - self.mean
-        self.mean = self.memory * self.mean + (1.0 - self.memory) * z
-        self.high = np.maximum(0.0, self.high + change - self.k)
-        self.low = np.maximum(0.0, self.low - change - self.k)
+        self.high = np.maximum(0.0, self.high + z - self.k)
+        self.low = np.maximum(0.0, self.low - z - self.k)
         return bool(max(self.high.max(), self.low.max()) > self.threshold)
 
     def reset(self) -> None:
-        self.high[:], self.low[:], self.mean[:] = 0.0, 0.0, 0.0
+        self.high[:], self.low[:] = 0.0, 0.0
 
 
 def _whitened(innovation: np.ndarray, covariance: np.ndarray) -> np.ndarray:
@@ -164,7 +157,7 @@ class FaultMonitor:
         dofs = {"compass": 1, "gps": 6}
         self.nis_thresholds = {name: nis_threshold(dofs[name], per_hour[name], rate) for name in dofs}
         self.cusum_thresholds = {name: cusum_threshold(dofs[name], per_hour[name], rate) for name in dofs}
-        self._cusums = {name: _Cusum(dofs[name], self.cusum_thresholds[name], 3600.0 / per_hour[name]) for name in dofs}
+        self._cusums = {name: _Cusum(dofs[name], self.cusum_thresholds[name]) for name in dofs}
         self._gps_timeout = GPS_TIMEOUT_FIXES / min(spec.gps_rate, 1.0 / self.dt) + spec.gps_latency
         # white noise on a channel makes exact repeats impossible: only then is a freeze a fault
         noisy = {"gyro": spec.gyro_noise > 0.0, "accel": spec.accel_noise > 0.0, "heading": spec.compass_noise > 0.0,

@@ -56,14 +56,14 @@ ERROR_NAMES = ("dp_n", "dp_e", "dp_d", "dv_n", "dv_e", "dv_d", "dtheta_x", "dthe
                "db_gx", "db_gy", "db_gz", "db_ax", "db_ay", "db_az", "dd_n", "dd_e", "dd_d", "dd_compass")
 TILT_X, TILT_Y, HEADING = (ERROR_NAMES.index(name) for name in ("dtheta_x", "dtheta_y", "dtheta_z"))
 BIAS_X, BIAS_Y = ERROR_NAMES.index("db_ax"), ERROR_NAMES.index("db_ay")
-# Near hover the velocity tells g tilt + b_a in the body's x and y, never the two apart, and a
-# first-order filter that updated both would walk along that line as its linearisation point moves,
-# growing sure of what it cannot know (docs/model.md section 16). So, as ArduPilot's EKF3 inhibits
-# learning accelerometer biases on axes away from the vertical, these two are consider states (S. F.
-# Schmidt, "Application of state-space methods to navigation problems", Advances in Control Systems 3,
-# 1966): never updated, their uncertainty and its correlations kept in the covariance; the tilt takes
-# up the combination.
-CONSIDERED = [BIAS_X, BIAS_Y]
+# Near hover the velocity tells g tilt + b_a across gravity, never the two apart, and a first-order filter
+# that updated both would walk along that line as its linearisation point moves, growing sure of what it
+# cannot know (docs/model.md section 16). So, as ArduPilot's EKF3 inhibits learning accelerometer biases on
+# axes away from the vertical, the bias's part across gravity is never updated: a fusion hands what it
+# would have moved it by to the tilt that moves the velocity alike (`_fuse`), so that the combination the
+# velocity tells gets the whole of its update and the innovations stay white. Its uncertainty and its
+# correlations stay in the covariance, as a consider state's (S. F. Schmidt, "Application of state-space
+# methods to navigation problems", Advances in Control Systems 3, 1966).
 # The first reading's specific force is taken as gravity's alone (roll and pitch from it), but the flight
 # may start accelerated: a hover trimmed for still air and started in an 8 m/s wind accelerates at about
 # 1 m/s^2 (docs/model.md section 16). The tilt's initial 1-sigma counts an unknown horizontal acceleration
@@ -384,12 +384,16 @@ class NavigationFilter:
         covariance[V, V] = np.diag(disagreement)
         return reset, covariance
 
-    @staticmethod
-    def _fuse(nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray, S: np.ndarray):
-        """Sola eqs. 274-276 (Joseph form, which holds for any gain), 282 (injection) and 284-287 (reset),
-        the horizontal accelerometer biases as consider states (`CONSIDERED`); S = H P H' + R."""
+    def _fuse(self, nominal: np.ndarray, covariance: np.ndarray, H: np.ndarray, innovation: np.ndarray, noise: np.ndarray,
+              S: np.ndarray):
+        """Sola eqs. 274-276 (Joseph form, which holds for any gain), 282 (injection) and 284-287 (reset), S = H P H' + R.
+        The accelerometer bias is updated only along gravity's direction a in the body: the rest of its update db
+        goes to the tilt a x db / g, whose acceleration error g a x dtheta the velocity cannot tell from db's."""
         K = _gain(S, H @ covariance)
-        K[CONSIDERED] = 0.0
+        along = rotation(nominal[6:10])[2, :]  # a = R' e_z
+        bias_gain = K[BIAS_ACCEL].copy()
+        K[THETA] += skew(along) @ bias_gain / self.g
+        K[BIAS_ACCEL] = np.outer(along, along) @ bias_gain
         error = K @ innovation
         A = _IDENTITY - K @ H
         covariance = A @ covariance @ A.T + K @ noise @ K.T
