@@ -205,12 +205,12 @@ def test_the_planned_duration_adds_up_the_phases():
     5.015 m (from the skids 1.5 cm in to 5 m over the ground) at 0.5 m/s after 1 s of 0.5 m/s^2 at
     each end; a landing from hover at z = 0: settle 4 s, sink the 9.435 m to the flare's 1.5 m at
     0.7 m/s, through the flare (1 m / 0.6 m/s) ln 7, the last 0.5 m at 0.1 m/s, the 20 s of patience,
-    the collective's ramp down (3.5 s) and DOWN_TIME."""
+    the collective's ramp down at 0.2 rad/s (0.875 s) and DOWN_TIME."""
     limits = (0.0, 0.175)
     climb = 2.0 + (5.015 - 0.5) / 0.5
     assert planned_duration(FlightPlan(TakeOff(5.0)), resting_state(GROUND)[POSITION], 0.0, GROUND, limits) == pytest.approx(
         3.5 + climb, rel=1e-12)
-    landing = 4.0 + (9.435 - 1.5) / 0.7 + math.log(7.0) / 0.6 + 5.0 + 20.0 + 3.5 + DOWN_TIME
+    landing = 4.0 + (9.435 - 1.5) / 0.7 + math.log(7.0) / 0.6 + 5.0 + 20.0 + 0.875 + DOWN_TIME
     assert planned_duration(FlightPlan(landing=Landing()), np.zeros(3), 0.0, GROUND, limits) == pytest.approx(landing, rel=1e-12)
 
 

@@ -98,7 +98,10 @@ class Landing:
     and keeps it below, a second for the loop to settle on it; descent_speed 0.7 m/s above (a
     descent slower than a tenth of the hover's induced velocity, 6.5 m/s, stays clear of the
     vortex ring state); settle_time 4 s over the point before descending (the position loop's
-    time constant is 1 / gain = 1.7 s); ramp_rate 0.05 rad/s of collective down after touchdown.
+    time constant is 1 / gain = 1.7 s); ramp_rate 0.2 rad/s of collective down after touchdown,
+    the hover's collective to flat pitch in half a second, so that the thrust falls below the weight
+    before the skids' rebound carries the helicopter up again (at 0.05 rad/s a judged landing in a
+    5 m/s wind, touching down at 0.11 m/s, hopped 2.4 cm; at 0.2 rad/s 0.8 cm).
     Below wait_height 0.3 m the last sink waits for a lull, as a pilot does: at full touchdown_speed
     while the horizontal speed is under calm_speed 0.08 m/s, none from twice that, linear between
     (near the ground the Dryden gusts are strongest across, sigma_u = 2 sigma_w at 2 ft, MIL-F-8785C
@@ -112,7 +115,7 @@ class Landing:
     flare_height: float = 1.5  # m
     slow_height: float = 0.5  # m
     settle_time: float = 4.0  # s
-    ramp_rate: float = 0.05  # rad/s
+    ramp_rate: float = 0.2  # rad/s
     wait_height: float = 0.3  # m
     calm_speed: float = 0.08  # m/s
     patience: float = 20.0  # s
