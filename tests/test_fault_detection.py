@@ -185,6 +185,18 @@ def test_a_gps_refused_for_its_retry_time_is_taken_again():
 
 
 @pytest.mark.slow
+def test_a_noisy_gps_reset_keeps_the_filter_velocity():
+    """A receiver whose noise variance grows a hundredfold for 15 s: most fixes fail the NIS test, and 7 s of refusal
+    reset the position to a fix. The velocity's variance then grows to the mean velocity innovation of the refused
+    fixes, not to one noisy fix's: grown to one fix's 1.3 m/s (down), the next fix was fused at face value, the
+    filter took a 1.3 m/s climb for the truth and flew the helicopter into the ground (seed 1, at 25.5 s). Now the hold
+    stays within 1 m of the point (0.60 m measured)."""
+    flight = _hold(("gps=noise:100@10:25",), accommodate=True)
+    assert any(e.test == "reset" for e in flight.mission.events)
+    assert _hold_error(flight, 10.0).max() < 1.0
+
+
+@pytest.mark.slow
 def test_a_compass_fault_moves_the_hold_without_accommodation_and_not_with_it():
     """A compass step of 2 rad turns the loop's idea of north by 115 deg: without accommodation the velocity feedback
     pushes the wrong way until the filter's GPS fusion turns the heading back, and the hold is metres off (95th

@@ -192,6 +192,7 @@ class NavigationFilter:
                                      + [_floored(spec.gps_velocity_noise)] * 3)
         self._samples: collections.deque[_Sample] = collections.deque()  # from the last fix's sample to now
         self._fix_time: float | None = None
+        self._refused_velocity_sum, self._refused_count = np.zeros(3), 0  # the fixes refused since the last one fused
         # the constant parts of the transition (Sola eq. 269), the fix's H, the identity of eqs. 276 and 287
         self._transition = np.eye(N_ERRORS)
         self._transition[P, V] = np.eye(3) * self.dt
@@ -358,24 +359,30 @@ class NavigationFilter:
         self._fix_time = float(reading.gps_fix_time)
         S = innovation_covariance(first.covariance, H, self._gps_variance)
         decision = True if self.gate is None else self.gate("gps", reading.time, innovation, S)
-        if decision is RESET:
-            first.nominal, first.covariance = self._reset_to_fix(nominal, first.covariance, reading)
-        elif decision:
-            first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance, S)
-        else:
+        if not decision:
+            self._refused_velocity_sum += innovation[3:6]
+            self._refused_count += 1
             return
+        if decision is RESET:
+            mean = (self._refused_velocity_sum + innovation[3:6]) / (self._refused_count + 1)
+            first.nominal, first.covariance = self._reset_to_fix(nominal, first.covariance, reading, mean)
+        else:
+            first.nominal, first.covariance = self._fuse(nominal, first.covariance, H, innovation, self._gps_variance, S)
+        self._refused_velocity_sum, self._refused_count = np.zeros(3), 0
         for i in range(1, len(self._samples)):
             self._samples[i] = self._flown(self._samples[i - 1], self._samples[i].index, self._samples[i].reading,
                                            self._samples[i].compass_fused)
 
-    def _reset_to_fix(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading):
+    def _reset_to_fix(self, nominal: np.ndarray, covariance: np.ndarray, reading: Reading, velocity_disagreement: np.ndarray):
         """The position taken from the fix (less the drift estimate), its covariance the fix's noise, as ArduPilot's EKF
         resets its position to the GPS. The velocity stays the filter's, a faulty receiver's may be anything, but its
-        variance grows to at least the square of what the two disagree by, so that the next fixes can correct it; both
+        variance grows to at least the square of `velocity_disagreement`, the mean velocity innovation of the fixes refused
+        since the last one fused and this one, so that the next fixes can correct a dead-reckoned velocity; a mean, since
+        one fix of a noisy receiver (noise x100: 1.3 m/s down) would have its noise taken for the velocity's error. Both
         uncorrelated with the rest."""
         reset = nominal.copy()
         reset[0:3] = reading.gps_position - nominal[16:19]
-        disagreement = np.maximum(np.diag(covariance)[V], (reading.gps_velocity - nominal[3:6]) ** 2)
+        disagreement = np.maximum(np.diag(covariance)[V], velocity_disagreement**2)
         covariance = covariance.copy()
         for block in (P, V):
             covariance[block, :] = 0.0
