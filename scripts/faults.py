@@ -14,7 +14,7 @@ horizontal distance of the TRUE position from the point while the fault acts ("d
 its end to the flight's ("after"); a flight that ends on the ground or diverges is a crash. Each
 fault is flown with accommodation and, for the faults the issue judges (GPS dropouts and compass
 faults) and a few others, without it too. The defaults are
-the README's table: 5 seeds and 10 flight-hours of false-alarm replays, about an hour on 2 cores.
+the README's table: 5 seeds and 10 flight-hours of false-alarm replays (the README gives its time).
 
 The false-alarm rate is measured by replaying the sensors, the filter and the monitor without the
 plant (`mjheli.flights.fault_replay`) over the fault-free flight of seed 1, once per seed of

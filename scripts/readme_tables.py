@@ -21,7 +21,7 @@ with --landing it flies scripts/landing.py's judged take-offs and landings (abou
 writes their table between `<!-- landing start -->` and `<!-- landing end -->`; with --trim it writes
 scripts/trim_sweep.py's modes across airspeed (about 10 s) between `<!-- trim start -->` and
 `<!-- trim end -->`, and its trim curves and root locus to docs/figures/; with --faults it flies
-scripts/faults.py's sensor faults (about an hour on 2 cores) and writes its table between
+scripts/faults.py's sensor faults (about half an hour on 2 cores) and writes its table between
 `<!-- faults start -->` and `<!-- faults end -->`; with --envelope it flies
 scripts/envelope_flights.py's judged flights of the scheduled and the derived design (about 15 min
 here) and writes their table between `<!-- envelope start -->` and `<!-- envelope end -->`.
