@@ -378,7 +378,7 @@ class NavigationFilter:
         resets its position to the GPS. The velocity stays the filter's, a faulty receiver's may be anything, but its
         variance grows to at least the square of `velocity_disagreement`, the mean velocity innovation of the fixes refused
         since the last one fused and this one, so that the next fixes can correct a dead-reckoned velocity; a mean, since
-        one fix of a noisy receiver (noise x100: 1.3 m/s down) would have its noise taken for the velocity's error. Both
+        one fix of a noisy receiver would have its noise taken for the velocity's error (docs/model.md 22.3). Both
         uncorrelated with the rest."""
         reset = nominal.copy()
         reset[0:3] = reading.gps_position - nominal[16:19]
