@@ -156,9 +156,9 @@ def fly_case(case: Case | None, seed: int, accommodate: bool):
         flight, crash, all_events = None, f"crash at t = {getattr(error, 'time', math.nan):.1f} s", getattr(error, "fault_events", ())
     else:
         all_events = flight.mission.events
-        error = path_error(flight.state[:, :3], np.zeros((1, 3)))
-        during = _percentile(error[(flight.time >= onset - 1e-9) & (flight.time < end - 1e-9)])
-        after = _percentile(error[flight.time >= end - 1e-9])
+        distance = path_error(flight.state[:, :3], np.zeros((1, 3)))
+        during = _percentile(distance[(flight.time >= onset - 1e-9) & (flight.time < end - 1e-9)])
+        after = _percentile(distance[flight.time >= end - 1e-9])
     events = [e for e in all_events if e.sensor != "position"]
     first = first_detection(events, onset)
     if first is not None and first.time >= end - 1e-9:

@@ -34,7 +34,7 @@ from mjheli.control.fault_detection import _whitened
 from mjheli.control.guidance import Waypoints
 from mjheli.control.navigation import N_ERRORS, NavigationFilter, rotation
 from mjheli.errors import InputError
-from mjheli.flights.fault_replay import RecordedTruth
+from mjheli.flights.fault_replay import RecordedTruth, readings
 from mjheli.flights.mission import controller_for, fly_mission
 from mjheli.physics.frames import body_to_earth
 from mjheli.physics.params import MODEL_DIR, load_params
@@ -149,10 +149,9 @@ def gps_whitened(truth, spec: SensorSpec, seed: int) -> np.ndarray:
             whitened.append(_whitened(innovation, S))
         return True
 
-    sensors, navigation = Sensors(spec, seed=seed, dt=DT), NavigationFilter(spec, truth.g, DT, gate=fuse_all)
-    for k in range(len(truth.time)):
-        navigation.update(sensors.read(k * DT, truth.position[k], truth.velocity[k], truth.euler[k], truth.rates[k],
-                                       truth.mean_force[k], truth.mean_rates[k], truth.mean_force[k]))
+    navigation = NavigationFilter(spec, truth.g, DT, gate=fuse_all)
+    for reading in readings(truth, spec, seed):
+        navigation.update(reading)
     return np.array(whitened)
 
 

@@ -42,17 +42,23 @@ class RecordedTruth:
         self.mean_force = np.array([means[0][1], *(m[1] for m in means)])
 
 
+def readings(truth: RecordedTruth, spec: SensorSpec, seed: int):
+    """The sensors of `seed` reading `truth`, a `Reading` per sample."""
+    reader = Sensors(spec, seed=seed, dt=SAMPLE_TIME)
+    for k in range(len(truth.time)):
+        yield reader.read(k * SAMPLE_TIME, truth.position[k], truth.velocity[k], truth.euler[k], truth.rates[k], truth.mean_force[k],
+                          truth.mean_rates[k], truth.mean_force[k])
+
+
 def replay(truth: RecordedTruth, spec: SensorSpec, seed: int, faults=(), accommodate: bool = False) -> FaultMonitor:
     """The monitor after the sensors of `seed` and the filter have read the whole of `truth` (events, NIS)."""
     if any(fault.channel.startswith(("gyro", "accel")) for fault in faults):
         raise InputError("IMU faults need the loop's substitutes for the axis: fly them (mjheli.flights.mission.fly_mission)")
-    reader = Sensors(spec, seed=seed, dt=SAMPLE_TIME)
     injector = FaultInjector(faults, spec, seed, SAMPLE_TIME)
     monitor = FaultMonitor(spec, SAMPLE_TIME, accommodate=accommodate)
     navigation = NavigationFilter(spec, truth.g, SAMPLE_TIME, gate=monitor.gate)
-    for k in range(len(truth.time)):
-        reading = injector.apply(reader.read(k * SAMPLE_TIME, truth.position[k], truth.velocity[k], truth.euler[k], truth.rates[k],
-                                             truth.mean_force[k], truth.mean_rates[k], truth.mean_force[k]))
+    for reading in readings(truth, spec, seed):
+        reading = injector.apply(reading)
         monitor.check(reading)
         navigation.update(reading)
     return monitor
